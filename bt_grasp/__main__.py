@@ -1,0 +1,6 @@
+"""python -m bt_grasp -> the CLI."""
+import sys
+
+from bt_grasp.cli import main
+
+sys.exit(main())

@@ -1,0 +1,5 @@
+import sys
+
+from bt_grasp.cli import main
+
+sys.exit(main())

@@ -1,0 +1,457 @@
+"""The cell configuration: one object, frozen dataclasses whose defaults are the thesis's values.
+
+A cell config file is TOML with one table per section (``[perception]``, ``[grasp]`` ...).
+Every key is optional; a missing key takes the default below. Unknown keys and out-of-range
+values are refused with a :class:`~bt_grasp.errors.ConfigError` naming the key
+(``grasp.max_width_px: must be > min_width_px``).
+
+Each section validates itself in ``__post_init__`` so a config built in code is checked the
+same way as one read from a file. SI units everywhere; the unit is in the field name.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from bt_grasp.errors import ConfigError
+
+
+def _require(ok: bool, key: str, message: str) -> None:
+    if not ok:
+        raise ConfigError(f"{key}: {message}")
+
+
+# --------------------------------------------------------------------------- perception
+@dataclass(frozen=True)
+class PerceptionConfig:
+    """Thesis 4.1-4.2: mask, blur, threshold, open, contours, grouping."""
+
+    # Region of interest (the belt) in full-frame pixels: (u0, v0, width, height).
+    # Default: the belt rectangle of thesis 4.5.1, (556, 935) and 1195 x 166 px.
+    roi_px: tuple[int, int, int, int] = (556, 935, 1195, 166)
+    frame_width_px: int = 1936
+    frame_height_px: int = 1216
+    blur_kernel_px: int = 5
+    blur_sigma_px: float = 0.0  # 0: OpenCV derives sigma from the kernel size
+    threshold: int = 30  # "close to zero": the belt is black, objects lighter
+    erode_kernel_px: int = 3
+    erode_iterations: int = 2
+    dilate_kernel_px: int = 3
+    dilate_iterations: int = 2
+    min_contour_points: int = 100
+
+    def __post_init__(self) -> None:
+        _require(len(self.roi_px) == 4, "roi_px", "must be [u0, v0, width, height]")
+        u0, v0, w, h = self.roi_px
+        _require(w > 0 and h > 0, "roi_px", "width and height must be > 0")
+        _require(u0 >= 0 and v0 >= 0, "roi_px", "origin must be >= 0")
+        _require(self.frame_width_px > 0 and self.frame_height_px > 0, "frame_width_px", "must be > 0")
+        _require(self.blur_kernel_px >= 1 and self.blur_kernel_px % 2 == 1, "blur_kernel_px",
+                 "must be an odd integer >= 1")
+        _require(self.blur_sigma_px >= 0, "blur_sigma_px", "must be >= 0")
+        _require(0 <= self.threshold <= 254, "threshold", "must be in [0, 254]")
+        for name in ("erode_kernel_px", "dilate_kernel_px"):
+            _require(getattr(self, name) >= 1, name, "must be >= 1")
+        for name in ("erode_iterations", "dilate_iterations"):
+            _require(getattr(self, name) >= 0, name, "must be >= 0")
+        _require(self.min_contour_points >= 3, "min_contour_points", "must be >= 3")
+
+
+# --------------------------------------------------------------------------- grasp
+@dataclass(frozen=True)
+class GraspConfig:
+    """Thesis 4.3: the scored-pair search, plus the physical feasibility filter."""
+
+    rotations: int = 9  # np.linspace(0, 180, rotations + 1)[:-1]
+    max_points_per_row: int = 15  # a row with more contour points is a flat side: skipped
+    min_width_px: float = 10.0
+    max_width_px: float = 100.0  # the fingers' maximum opening in pixels
+    tangent_offset: int = 5  # theta_i from the points 5 before and 5 after
+    weights_single: tuple[float, float, float] = (0.5, 0.3, 0.2)  # slope, centre, width
+    weights_double: tuple[float, float, float] = (0.4, 0.4, 0.2)
+    # Beyond the thesis: physical feasibility of each contact.
+    friction_cone_deg: float = 30.0
+    pad_length_px: float = 35.0  # finger pad extent along the contact (41 mm at ~1.185 mm/px)
+    pad_depth_px: float = 10.0  # room the finger needs beyond its contact, along the closing line
+    pad_clearance_px: float = 2.0  # gap between the contact and the start of the free-room check
+    top_k: int = 5  # next-best grasps kept for the recoveries
+
+    def __post_init__(self) -> None:
+        _require(1 <= self.rotations <= 3600, "rotations", "must be in [1, 3600]")
+        _require(self.max_points_per_row >= 2, "max_points_per_row", "must be >= 2")
+        _require(self.min_width_px > 0, "min_width_px", "must be > 0")
+        _require(self.max_width_px > self.min_width_px, "max_width_px", "must be > min_width_px")
+        _require(self.tangent_offset >= 1, "tangent_offset", "must be >= 1")
+        for name in ("weights_single", "weights_double"):
+            w = getattr(self, name)
+            _require(len(w) == 3 and all(x >= 0 for x in w), name, "must be three weights >= 0")
+            _require(abs(sum(w) - 1.0) < 1e-6, name, "must sum to 1")
+        _require(0.0 <= self.friction_cone_deg < 90.0, "friction_cone_deg", "must be in [0, 90)")
+        _require(self.pad_length_px >= 0, "pad_length_px", "must be >= 0")
+        _require(self.pad_depth_px >= 0, "pad_depth_px", "must be >= 0")
+        _require(self.pad_clearance_px >= 0, "pad_clearance_px", "must be >= 0")
+        _require(self.top_k >= 1, "top_k", "must be >= 1")
+
+
+# --------------------------------------------------------------------------- calibration
+@dataclass(frozen=True)
+class CalibrationConfig:
+    """Thesis 4.5.1: pixel -> robot base frame on the belt plane.
+
+    x_m = (u - belt_origin_u) * belt_length_m / belt_length_px + base_offset_x_m
+    y_m = (v - belt_origin_v) * belt_width_m / belt_width_px + base_offset_y_m
+    When ``homography`` is set (3 x 3, row-major, pixels -> metres) it replaces the constants.
+    """
+
+    belt_origin_px: tuple[float, float] = (556.0, 935.0)
+    belt_length_px: float = 1195.0
+    belt_width_px: float = 166.0
+    belt_length_m: float = 1.416
+    belt_width_m: float = 0.192
+    base_offset_x_m: float = -0.481
+    base_offset_y_m: float = 0.355
+    homography: tuple[tuple[float, float, float], ...] | None = None
+    idle_oz_rad: float = math.pi  # Oz of the gripper at yaw 0 (thesis 5.2.2)
+
+    def __post_init__(self) -> None:
+        _require(len(self.belt_origin_px) == 2, "belt_origin_px", "must be [u, v]")
+        for name in ("belt_length_px", "belt_width_px", "belt_length_m", "belt_width_m"):
+            _require(getattr(self, name) > 0, name, "must be > 0")
+        if self.homography is not None:
+            ok = len(self.homography) == 3 and all(len(r) == 3 for r in self.homography)
+            _require(ok, "homography", "must be a 3 x 3 matrix")
+            det = _det3(self.homography)
+            _require(abs(det) > 1e-15, "homography", "must be invertible")
+
+
+def _det3(m: Any) -> float:
+    a, b, c = m
+    return (a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0])
+            + a[2] * (b[0] * c[1] - b[1] * c[0]))
+
+
+# --------------------------------------------------------------------------- consistency
+@dataclass(frozen=True)
+class ConsistencyConfig:
+    """Thesis 4.3.1 end, figure 51: the same grasp must come back this many times."""
+
+    required_count: int = 15
+    tolerance_px: float = 3.0
+    tolerance_rad: float = math.radians(5.0)
+    max_frames: int = 60  # give up (FAILURE) after this many frames without a winner
+
+    def __post_init__(self) -> None:
+        _require(self.required_count >= 1, "required_count", "must be >= 1")
+        _require(self.tolerance_px >= 0, "tolerance_px", "must be >= 0")
+        _require(self.tolerance_rad >= 0, "tolerance_rad", "must be >= 0")
+        _require(self.max_frames >= self.required_count, "max_frames", "must be >= required_count")
+
+
+# --------------------------------------------------------------------------- stability
+@dataclass(frozen=True)
+class StabilityConfig:
+    """Thesis 4.4: decision-tree grasp-stability model and the gate."""
+
+    threshold: float = 0.5
+    model_path: str | None = None  # None: the model bundled with the package
+    test_fraction: float = 0.3
+    max_depth: tuple[int, ...] = (2, 3, 4)
+    min_samples_split: tuple[int, ...] = tuple(range(2, 11))
+    min_samples_leaf: tuple[int, ...] = tuple(range(4, 16))
+
+    def __post_init__(self) -> None:
+        _require(0.0 <= self.threshold <= 1.0, "threshold", "must be in [0, 1]")
+        _require(0.0 < self.test_fraction < 1.0, "test_fraction", "must be in (0, 1)")
+
+
+# --------------------------------------------------------------------------- kinematics
+@dataclass(frozen=True)
+class KinematicsConfig:
+    """Damped least-squares IK for top-down TCP poses."""
+
+    tcp_frame: str = "panda_hand_tcp"
+    position_tolerance_m: float = 1e-4
+    yaw_tolerance_rad: float = 1e-3
+    max_iterations: int = 200
+    damping: float = 1e-3
+    max_restarts: int = 8
+    seed: int = 0
+    grasp_height_m: float = 0.02  # TCP height above the belt plane at the grasp
+    approach_height_m: float = 0.15  # above the grasp, where the descent starts
+    lift_height_m: float = 0.15
+    belt_height_m: float = 0.0  # belt plane z in the base frame
+
+    def __post_init__(self) -> None:
+        _require(self.position_tolerance_m > 0, "position_tolerance_m", "must be > 0")
+        _require(self.yaw_tolerance_rad > 0, "yaw_tolerance_rad", "must be > 0")
+        _require(self.max_iterations >= 1, "max_iterations", "must be >= 1")
+        _require(self.damping > 0, "damping", "must be > 0")
+        _require(self.max_restarts >= 0, "max_restarts", "must be >= 0")
+        _require(self.approach_height_m > self.grasp_height_m, "approach_height_m",
+                 "must be > grasp_height_m")
+        _require(self.lift_height_m > 0, "lift_height_m", "must be > 0")
+
+
+# --------------------------------------------------------------------------- motion
+@dataclass(frozen=True)
+class MotionConfig:
+    """Ruckig jerk-limited joint trajectories with the Panda's published limits, scaled."""
+
+    velocity_scale: float = 0.3
+    acceleration_scale: float = 0.3
+    jerk_scale: float = 0.3
+    control_rate_hz: float = 1000.0  # the real arm's FCI rate
+    cartesian_step_m: float = 0.02  # IK waypoint spacing on straight vertical segments
+    motion_timeout_s: float = 15.0
+    home_q_rad: tuple[float, ...] = (0.0, -math.pi / 4, 0.0, -3 * math.pi / 4, 0.0, math.pi / 2,
+                                     math.pi / 4)
+
+    def __post_init__(self) -> None:
+        for name in ("velocity_scale", "acceleration_scale", "jerk_scale"):
+            v = getattr(self, name)
+            _require(0.0 < v <= 1.0, name, "must be in (0, 1]")
+        _require(self.control_rate_hz > 0, "control_rate_hz", "must be > 0")
+        _require(self.cartesian_step_m > 0, "cartesian_step_m", "must be > 0")
+        _require(self.motion_timeout_s > 0, "motion_timeout_s", "must be > 0")
+        _require(len(self.home_q_rad) == 7, "home_q_rad", "must have 7 joint values")
+
+
+# --------------------------------------------------------------------------- gripper
+@dataclass(frozen=True)
+class GripperConfig:
+    """Two-finger tactile gripper (thesis 3.1.2, 4.5.2)."""
+
+    max_opening_m: float = 0.12  # >= 100 px = 0.117 m, the planner's widest grasp
+    close_force_n: float = 20.0
+    contact_threshold_n: float = 1.0  # per pad, summed over its 7 taxels
+    close_timeout_s: float = 3.0
+    max_close_retries: int = 2
+    back_off_m: float = 0.01
+
+    def __post_init__(self) -> None:
+        _require(self.max_opening_m > 0, "max_opening_m", "must be > 0")
+        _require(self.close_force_n > 0, "close_force_n", "must be > 0")
+        _require(self.contact_threshold_n > 0, "contact_threshold_n", "must be > 0")
+        _require(self.close_timeout_s > 0, "close_timeout_s", "must be > 0")
+        _require(self.max_close_retries >= 0, "max_close_retries", "must be >= 0")
+        _require(self.back_off_m >= 0, "back_off_m", "must be >= 0")
+
+
+# --------------------------------------------------------------------------- faults
+FAULT_NAMES = ("gripper_no_close", "taxel_dropout", "camera_drop", "arm_reflex", "slip")
+
+
+@dataclass(frozen=True)
+class FaultConfig:
+    """Probabilities of the injected faults of the simulated cell (each in [0, 1])."""
+
+    gripper_no_close: float = 0.0
+    taxel_dropout: float = 0.0
+    camera_drop: float = 0.0
+    arm_reflex: float = 0.0
+    slip: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in FAULT_NAMES:
+            p = getattr(self, name)
+            _require(0.0 <= p <= 1.0, name, "must be a probability in [0, 1]")
+
+
+def parse_faults(text: str) -> dict[str, float]:
+    """Parse ``NAME=P,NAME=P`` (the command-line form) into a dict, refusing unknown names."""
+    out: dict[str, float] = {}
+    for item in filter(None, (s.strip() for s in text.split(","))):
+        name, sep, value = item.partition("=")
+        name = name.strip()
+        if not sep:
+            raise ConfigError(f"faults: '{item}' is not NAME=P")
+        if name not in FAULT_NAMES:
+            raise ConfigError(f"faults: unknown fault '{name}' (valid: {', '.join(FAULT_NAMES)})")
+        try:
+            p = float(value)
+        except ValueError:
+            raise ConfigError(f"faults.{name}: '{value}' is not a number") from None
+        _require(0.0 <= p <= 1.0, f"faults.{name}", "must be a probability in [0, 1]")
+        out[name] = p
+    return out
+
+
+# --------------------------------------------------------------------------- sim
+@dataclass(frozen=True)
+class SimConfig:
+    """The simulated cell (MuJoCo)."""
+
+    timestep_s: float = 0.002
+    camera_noise_std: float = 2.0  # grey levels, per pixel
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        _require(self.timestep_s > 0, "timestep_s", "must be > 0")
+        _require(self.camera_noise_std >= 0, "camera_noise_std", "must be >= 0")
+
+
+# --------------------------------------------------------------------------- tree
+@dataclass(frozen=True)
+class TreeConfig:
+    """The pick-and-place tree."""
+
+    tick_period_s: float = 0.01
+    conveyor_advance_m: float = 0.2
+    max_perception_attempts: int = 3
+
+    def __post_init__(self) -> None:
+        _require(self.tick_period_s > 0, "tick_period_s", "must be > 0")
+        _require(self.conveyor_advance_m >= 0, "conveyor_advance_m", "must be >= 0")
+        _require(self.max_perception_attempts >= 1, "max_perception_attempts", "must be >= 1")
+
+
+# --------------------------------------------------------------------------- the cell
+@dataclass(frozen=True)
+class CellConfig:
+    """The whole cell: one section per concern."""
+
+    perception: PerceptionConfig = field(default_factory=PerceptionConfig)
+    grasp: GraspConfig = field(default_factory=GraspConfig)
+    calibration: CalibrationConfig = field(default_factory=CalibrationConfig)
+    consistency: ConsistencyConfig = field(default_factory=ConsistencyConfig)
+    stability: StabilityConfig = field(default_factory=StabilityConfig)
+    kinematics: KinematicsConfig = field(default_factory=KinematicsConfig)
+    motion: MotionConfig = field(default_factory=MotionConfig)
+    gripper: GripperConfig = field(default_factory=GripperConfig)
+    faults: FaultConfig = field(default_factory=FaultConfig)
+    sim: SimConfig = field(default_factory=SimConfig)
+    tree: TreeConfig = field(default_factory=TreeConfig)
+
+    def with_section(self, name: str, **changes: Any) -> "CellConfig":
+        """A copy with some fields of one section changed (validated)."""
+        section = getattr(self, name)
+        try:
+            new = dataclasses.replace(section, **changes)
+        except ConfigError as exc:
+            raise ConfigError(f"{name}.{exc}") from None
+        return dataclasses.replace(self, **{name: new})
+
+
+# --------------------------------------------------------------------------- loading
+def _coerce(value: Any, hint: Any, key: str) -> Any:
+    """Check a TOML value against a field's type hint and convert lists to tuples."""
+    origin = typing.get_origin(hint)
+    args = typing.get_args(hint)
+    if origin in (typing.Union, types.UnionType):
+        if value is None and type(None) in args:
+            return None
+        errors = []
+        for arg in args:
+            if arg is type(None):
+                continue
+            try:
+                return _coerce(value, arg, key)
+            except ConfigError as exc:
+                errors.append(str(exc))
+        raise ConfigError(errors[0] if errors else f"{key}: wrong type")
+    if origin is tuple:
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{key}: must be a list")
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_coerce(v, args[0], f"{key}[{i}]") for i, v in enumerate(value))
+        if len(value) != len(args):
+            raise ConfigError(f"{key}: must have {len(args)} values, got {len(value)}")
+        return tuple(_coerce(v, a, f"{key}[{i}]") for i, (v, a) in enumerate(zip(value, args)))
+    if hint is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{key}: must be a number, got {value!r}")
+        return float(value)
+    if hint is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{key}: must be an integer, got {value!r}")
+        return value
+    if hint is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{key}: must be true or false, got {value!r}")
+        return value
+    if hint is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{key}: must be a string, got {value!r}")
+        return value
+    raise ConfigError(f"{key}: unsupported type {hint!r}")
+
+
+def _build_section(cls: type, data: Any, name: str) -> Any:
+    if not isinstance(data, dict):
+        raise ConfigError(f"{name}: must be a table")
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - names)
+    if unknown:
+        raise ConfigError(f"{name}.{unknown[0]}: unknown key (valid: {', '.join(sorted(names))})")
+    kwargs = {k: _coerce(v, hints[k], f"{name}.{k}") for k, v in data.items()}
+    try:
+        return cls(**kwargs)
+    except ConfigError as exc:
+        raise ConfigError(f"{name}.{exc}") from None
+
+
+def config_from_dict(data: dict[str, Any]) -> CellConfig:
+    """Build a :class:`CellConfig` from a parsed TOML document."""
+    hints = typing.get_type_hints(CellConfig)
+    sections = {f.name for f in dataclasses.fields(CellConfig)}
+    unknown = sorted(set(data) - sections)
+    if unknown:
+        raise ConfigError(f"{unknown[0]}: unknown section (valid: {', '.join(sorted(sections))})")
+    return CellConfig(**{k: _build_section(hints[k], v, k) for k, v in data.items()})
+
+
+def load_config(path: str | Path | None) -> CellConfig:
+    """Read a cell config file; ``None`` gives the defaults (the thesis's values)."""
+    if path is None:
+        return CellConfig()
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(f"{p}: no such config file") from None
+    except OSError as exc:
+        raise ConfigError(f"{p}: cannot read ({exc.strerror})") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{p}: not valid TOML ({exc})") from None
+    try:
+        return config_from_dict(data)
+    except ConfigError as exc:
+        raise ConfigError(f"{p}: {exc}") from None
+
+
+def config_to_dict(cfg: CellConfig) -> dict[str, Any]:
+    """The config as plain data (for TOML writing, logs and reports)."""
+    return dataclasses.asdict(cfg)
+
+
+def dumps_toml(cfg: CellConfig) -> str:
+    """Write a config as TOML (a small writer: the stdlib reads TOML but does not write it)."""
+
+    def fmt(v: Any) -> str:
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, (int, float)):
+            return repr(v)
+        if isinstance(v, str):
+            return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        if isinstance(v, (list, tuple)):
+            return "[" + ", ".join(fmt(x) for x in v) + "]"
+        raise TypeError(v)
+
+    lines: list[str] = []
+    for section, values in config_to_dict(cfg).items():
+        lines.append(f"[{section}]")
+        for k, v in values.items():
+            if v is not None:
+                lines.append(f"{k} = {fmt(v)}")
+        lines.append("")
+    return "\n".join(lines)

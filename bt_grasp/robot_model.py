@@ -1,0 +1,76 @@
+"""The one Panda model, shared by the IK and the simulated cell.
+
+Source: the example-robot-data Panda URDF (``panda_description/urdf/panda.urdf``), its TCP
+frame ``panda_hand_tcp`` 0.1034 m along z from ``panda_hand``. For IK the two finger joints are
+locked (a 7-joint arm); the simulation imports the same URDF text into MuJoCo.
+
+Loading reads files, so it happens when a driver or a behaviour's ``setup()`` asks for it,
+never at import time.
+"""
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from bt_grasp.errors import BtGraspError
+
+ARM_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
+FINGER_JOINTS = ("panda_finger_joint1", "panda_finger_joint2")
+TCP_FRAME = "panda_hand_tcp"
+# q_ready: the TCP is at (0.3069, 0, 0.4869) m pointing straight down (yaw 0).
+Q_READY = np.array([0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0, np.pi / 2, np.pi / 4])
+
+
+class ModelError(BtGraspError):
+    """The robot model could not be found or loaded."""
+
+
+def panda_description_dir() -> Path:
+    """The folder ``panda_description`` of example-robot-data (holds urdf/ and meshes/)."""
+    try:
+        import example_robot_data as erd
+    except ImportError as exc:  # pragma: no cover - a declared dependency
+        raise ModelError("example-robot-data is not installed (pip install example-robot-data "
+                         "example-robot-data-loaders)") from exc
+    base = Path(erd.getModelPath("panda_description/urdf/panda.urdf")) / "panda_description"
+    if not (base / "urdf" / "panda.urdf").is_file():
+        raise ModelError(f"Panda URDF not found under {base}")
+    return base.resolve()
+
+
+def panda_urdf_path() -> Path:
+    return panda_description_dir() / "urdf" / "panda.urdf"
+
+
+@dataclass(frozen=True)
+class PandaArmModel:
+    """Pinocchio model of the 7-joint arm (fingers locked) and its TCP frame id."""
+
+    model: object  # pinocchio.Model
+    tcp_frame_id: int
+    q_lower_rad: np.ndarray
+    q_upper_rad: np.ndarray
+
+    def new_data(self):
+        return self.model.createData()
+
+
+@functools.lru_cache(maxsize=1)
+def load_panda_arm() -> PandaArmModel:
+    """Load the Panda with the fingers locked at 0 (cached: the model is read-only)."""
+    import pinocchio as pin
+
+    urdf = panda_urdf_path()
+    full = pin.buildModelFromUrdf(str(urdf))
+    lock = [full.getJointId(name) for name in FINGER_JOINTS]
+    model = pin.buildReducedModel(full, lock, pin.neutral(full))
+    if model.nq != 7:
+        raise ModelError(f"expected a 7-joint arm after locking the fingers, got nq={model.nq}")
+    if not model.existFrame(TCP_FRAME):
+        raise ModelError(f"the Panda model has no frame {TCP_FRAME!r}")
+    return PandaArmModel(model=model, tcp_frame_id=model.getFrameId(TCP_FRAME),
+                         q_lower_rad=np.array(model.lowerPositionLimit),
+                         q_upper_rad=np.array(model.upperPositionLimit))
