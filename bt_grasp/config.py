@@ -304,6 +304,8 @@ class TreeConfig:
     tick_period_s: float = 0.01
     conveyor_advance_m: float = 0.2
     max_perception_attempts: int = 3
+    # The release bin, robot base frame: where Place opens the gripper.
+    place_position_m: tuple[float, float, float] = (0.35, -0.35, 0.25)
 
     def __post_init__(self) -> None:
         _require(self.tick_period_s > 0, "tick_period_s", "must be > 0")
