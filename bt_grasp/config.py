@@ -164,10 +164,21 @@ class StabilityConfig:
     max_depth: tuple[int, ...] = (2, 3, 4)
     min_samples_split: tuple[int, ...] = tuple(range(2, 11))
     min_samples_leaf: tuple[int, ...] = tuple(range(4, 16))
+    # Not in the thesis (it used GridSearchCV's default): stratified folds of the grid search.
+    cv_folds: int = 5
+    # Fewer usable records than this (or fewer of either class than cv_folds after the
+    # split) is refused: a grid search on a handful of attempts only fits noise.
+    min_records: int = 20
 
     def __post_init__(self) -> None:
         _require(0.0 <= self.threshold <= 1.0, "threshold", "must be in [0, 1]")
         _require(0.0 < self.test_fraction < 1.0, "test_fraction", "must be in (0, 1)")
+        for name, low in (("max_depth", 1), ("min_samples_split", 2), ("min_samples_leaf", 1)):
+            grid = getattr(self, name)
+            _require(len(grid) >= 1 and all(v >= low for v in grid), name,
+                     f"must be a non-empty list of integers >= {low}")
+        _require(self.cv_folds >= 2, "cv_folds", "must be >= 2")
+        _require(self.min_records >= 2 * self.cv_folds, "min_records", "must be >= 2 * cv_folds")
 
 
 # --------------------------------------------------------------------------- kinematics
