@@ -74,3 +74,30 @@ def load_panda_arm() -> PandaArmModel:
     return PandaArmModel(model=model, tcp_frame_id=model.getFrameId(TCP_FRAME),
                          q_lower_rad=np.array(model.lowerPositionLimit),
                          q_upper_rad=np.array(model.upperPositionLimit))
+
+
+def panda_collision_mesh_dir() -> Path:
+    """The collision meshes (.stl) of the Panda, the ones MuJoCo can read."""
+    return panda_description_dir() / "meshes" / "collision"
+
+
+def panda_urdf_text_for_mujoco() -> str:
+    """The Panda URDF text with a ``<mujoco><compiler .../></mujoco>`` element for MjSpec.
+
+    ``mujoco.MjSpec.from_string(panda_urdf_text_for_mujoco())`` imports the very URDF the IK
+    uses, so the two models cannot drift apart. Why each compiler option:
+    - ``meshdir`` + ``strippath``: the URDF names meshes by ``package://`` URIs MuJoCo cannot
+      resolve; stripping to the file name and pointing at the collision folder fixes that.
+    - ``discardvisual``: the visual meshes are .dae, which MuJoCo does not read.
+    - ``fusestatic="false"``: keep bodies attached by fixed joints (``panda_hand``,
+      ``panda_hand_tcp``) under their own names instead of merging them into ``panda_link7``.
+    MuJoCo imports the finger ``<mimic>`` as a joint equality already: do not add a second one.
+    """
+    urdf = panda_urdf_path().read_text(encoding="utf-8")
+    start = urdf.find("<robot")
+    if start < 0:
+        raise ModelError(f"{panda_urdf_path()}: no <robot> element")
+    insert_at = urdf.index(">", start) + 1
+    compiler = (f'<mujoco><compiler meshdir="{panda_collision_mesh_dir()}" strippath="true" '
+                f'discardvisual="true" fusestatic="false"/></mujoco>')
+    return urdf[:insert_at] + compiler + urdf[insert_at:]
