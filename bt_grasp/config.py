@@ -136,6 +136,26 @@ def _det3(m: Any) -> float:
             + a[2] * (b[0] * c[1] - b[1] * c[0]))
 
 
+# --------------------------------------------------------------------------- baseline
+@dataclass(frozen=True)
+class BaselineConfig:
+    """Thesis 2.2.3, the previous work's planner (``--method baseline``): RDP shape class,
+    centre of mass, PCA orientation.
+
+    ``cv2.approxPolyDP`` runs with epsilon = ``rdp_epsilon_frac`` x the contour's perimeter; a
+    contour that keeps at least ``circle_min_vertices`` vertices is a circle, fewer is a
+    rectangle (PCA orientation). Measured at 0.02: filled discs of radius 15-60 px keep 8
+    vertices, boxes of 25-100 px at any angle 4, so 7 splits them with a margin for noise.
+    """
+
+    rdp_epsilon_frac: float = 0.02
+    circle_min_vertices: int = 7
+
+    def __post_init__(self) -> None:
+        _require(0.0 < self.rdp_epsilon_frac < 0.5, "rdp_epsilon_frac", "must be in (0, 0.5)")
+        _require(self.circle_min_vertices >= 4, "circle_min_vertices", "must be >= 4")
+
+
 # --------------------------------------------------------------------------- consistency
 @dataclass(frozen=True)
 class ConsistencyConfig:
@@ -197,6 +217,13 @@ class KinematicsConfig:
     approach_height_m: float = 0.15  # above the grasp, where the descent starts
     lift_height_m: float = 0.15
     belt_height_m: float = 0.0  # belt plane z in the base frame
+    # Largest joint change of one DLS step: far from the target the linearisation misleads.
+    max_step_rad: float = 0.5
+    # `bt-grasp reach`: the belt is cut into x_cells x y_cells cells, yaw_count yaws in
+    # [-pi/2, pi/2) each (9 = the grasp search's 20 degree steps).
+    reach_x_cells: int = 24
+    reach_y_cells: int = 4
+    reach_yaw_count: int = 9
 
     def __post_init__(self) -> None:
         _require(self.position_tolerance_m > 0, "position_tolerance_m", "must be > 0")
@@ -204,6 +231,9 @@ class KinematicsConfig:
         _require(self.max_iterations >= 1, "max_iterations", "must be >= 1")
         _require(self.damping > 0, "damping", "must be > 0")
         _require(self.max_restarts >= 0, "max_restarts", "must be >= 0")
+        _require(self.max_step_rad > 0, "max_step_rad", "must be > 0")
+        for name in ("reach_x_cells", "reach_y_cells", "reach_yaw_count"):
+            _require(getattr(self, name) >= 1, name, "must be >= 1")
         _require(self.approach_height_m > self.grasp_height_m, "approach_height_m",
                  "must be > grasp_height_m")
         _require(self.lift_height_m > 0, "lift_height_m", "must be > 0")
@@ -332,6 +362,7 @@ class CellConfig:
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
     grasp: GraspConfig = field(default_factory=GraspConfig)
     calibration: CalibrationConfig = field(default_factory=CalibrationConfig)
+    baseline: BaselineConfig = field(default_factory=BaselineConfig)
     consistency: ConsistencyConfig = field(default_factory=ConsistencyConfig)
     stability: StabilityConfig = field(default_factory=StabilityConfig)
     kinematics: KinematicsConfig = field(default_factory=KinematicsConfig)
