@@ -1,0 +1,98 @@
+"""``bt-grasp train RECORDS.csv [--out MODEL] [--seed S]``: fit the grasp-stability model.
+
+The thesis's procedure (4.4.2): seeded 70/30 split, GridSearchCV over the [stability] grid,
+refit with the best parameters, metrics of the success class on the held-out 30%. Writes the
+model file (features, versions, metrics inside) and, beside it, the plot_tree picture
+(thesis figure 38) as MODEL with the suffix ``.png``.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from bt_grasp.config import load_config
+from bt_grasp.errors import InputError
+
+DEFAULT_MODEL_NAME = "stability_model.btgs"
+# Figure size of the tree picture (inches): a depth-4 tree stays readable at 150 dpi.
+TREE_FIGURE_SIZE_IN = (16.0, 8.0)
+TREE_FIGURE_DPI = 150
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("train", help="train the grasp-stability decision tree on outcome records",
+                       description=__doc__.split("\n\n")[0])
+    p.add_argument("records", metavar="RECORDS.csv", help="outcome records (bt-grasp run/experiment)")
+    p.add_argument("--out", metavar="MODEL", default=None,
+                   help=f"model file to write (default: {DEFAULT_MODEL_NAME} beside RECORDS.csv)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the split, folds and tree (default 0)")
+    p.add_argument("--config", metavar="CELL.toml", default=None,
+                   help="cell config ([stability] holds the grid); default: the thesis's values")
+    p.set_defaults(func=run)
+
+
+def tree_picture_path(model_path: Path) -> Path:
+    return model_path.with_suffix(".png")
+
+
+def write_tree_picture(model, path: Path, title: str = "") -> None:
+    """sklearn.tree.plot_tree of the model's tree (thesis figure 38), with matplotlib Agg."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from sklearn.tree import plot_tree
+
+    from bt_grasp.stability import FAILURE, FEATURES, SUCCESS
+
+    names = {FAILURE: "failure", SUCCESS: "success"}
+    fig, ax = plt.subplots(figsize=TREE_FIGURE_SIZE_IN)
+    try:
+        plot_tree(model.estimator, feature_names=list(FEATURES),
+                  class_names=[names[int(c)] for c in model.estimator.classes_],
+                  filled=True, rounded=True, impurity=True, proportion=False, ax=ax)
+        if title:
+            ax.set_title(title)
+        fig.savefig(path, dpi=TREE_FIGURE_DPI, bbox_inches="tight")
+    except OSError as exc:
+        raise InputError(f"{path}: cannot write the tree picture ({exc.strerror})") from None
+    finally:
+        plt.close(fig)
+
+
+def run(args: argparse.Namespace) -> int:
+    from bt_grasp.records import read_records
+    from bt_grasp.stability import model_from_records
+
+    cfg = load_config(args.config).stability
+    records_path = Path(args.records)
+    records = read_records(records_path)
+    out = Path(args.out) if args.out else records_path.with_name(DEFAULT_MODEL_NAME)
+    if out.suffix == ".png":
+        raise InputError(f"--out {out}: the model file cannot be a .png (the tree picture goes there)")
+    if not out.parent.is_dir():
+        raise InputError(f"--out {out}: no such directory {out.parent}")
+    cells = sorted({r.cell for r in records})
+    source = f"{records_path.name} ({', '.join(cells) or 'no cell'})"
+    result = model_from_records(records, cfg, seed=args.seed, source=source)
+    n_grid = len(cfg.max_depth) * len(cfg.min_samples_split) * len(cfg.min_samples_leaf)
+    m = result.metrics
+    print(f"records: {len(records)} rows, {result.n_records} usable attempts"
+          f" ({result.n_success} success, {result.n_failure} failure); cells: {', '.join(cells)}")
+    print(f"split: {result.n_train} train / {result.n_test} test (seed {args.seed});"
+          f" grid: {n_grid} combinations x {cfg.cv_folds} folds")
+    best = " ".join(f"{k}={v}" for k, v in sorted(result.best_params.items()))
+    print(f"best parameters: {best} (cross-validated accuracy {result.cv_score:.4f})")
+    print(f"accuracy {m.accuracy:.4f}  precision {m.precision:.4f}  recall {m.recall:.4f}"
+          f"  F1 {m.f1:.4f}  (test set, success class)")
+    (tn, fp), (fn, tp) = m.confusion
+    print(f"confusion: tn {tn}  fp {fp}  fn {fn}  tp {tp}")
+    result.model.save(out)
+    picture = tree_picture_path(out)
+    write_tree_picture(result.model, picture,
+                       title=f"grasp stability: {source}, accuracy {m.accuracy:.2f}, F1 {m.f1:.2f}")
+    print(f"model: {out}")
+    print(f"tree picture: {picture}")
+    sys.stdout.flush()
+    return 0

@@ -1,0 +1,250 @@
+"""Outcome records: one CSV row per grasp attempt, appended as the attempt ends.
+
+The file is the raw material of the stability model (thesis 4.4.1: Calc_X, Calc_Y, Calc_Oz and
+the result) and of the experiment's summary, so it is treated as an append-only log:
+
+- the header is written once, when the file is new or empty;
+- every row is written and flushed as soon as the attempt ends (a crash loses at most the
+  attempt in progress);
+- an existing file is read and checked before anything is appended: a foreign header, a row
+  that does not parse, or a last line cut short is refused with its line number, and nothing
+  in the file is touched.
+
+Units: ``time`` in seconds on the cell's clock (the simulated clock makes a seeded run
+reproducible; a real cell's clock is wall time), ``calc_x``/``calc_y`` in metres in the robot
+base frame, ``calc_oz`` in radians (Oz = pi + yaw). An attempt that never produced a grasp
+(perception failure) has NaN coordinates; an attempt made without a model has a NaN
+``predicted_probability``. In the CSV a NaN is an empty cell.
+
+This module does file I/O on purpose (it is the records' one reader and writer); the rest of
+the core stays pure.
+"""
+from __future__ import annotations
+
+import csv
+import io
+import math
+import os
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Iterable
+
+from bt_grasp.errors import InputError
+
+RECORD_FIELDS = ("time", "cell", "object", "area", "method", "calc_x", "calc_y", "calc_oz",
+                 "predicted_probability", "outcome", "failure_cause")
+OUTCOMES = ("success", "failure")
+FAILURE_CAUSES = ("ik", "gripper", "gate", "slip", "perception", "other")
+METHODS = ("novel", "baseline")
+
+_FLOAT_FIELDS = ("time", "calc_x", "calc_y", "calc_oz", "predicted_probability")
+
+
+class RecordError(InputError):
+    """A record or a records file is malformed; the message names the file, line and field."""
+
+
+@dataclass(frozen=True)
+class AttemptRecord:
+    """One grasp attempt and how it ended (see the module docstring for units)."""
+
+    time: float
+    cell: str
+    object: str
+    area: int | None
+    method: str
+    calc_x: float
+    calc_y: float
+    calc_oz: float
+    predicted_probability: float
+    outcome: str
+    failure_cause: str
+
+    def __post_init__(self) -> None:
+        for name in _FLOAT_FIELDS:
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise RecordError(f"{name}: must be a number, got {value!r}")
+            if math.isinf(value):
+                raise RecordError(f"{name}: must be finite or NaN, got {value!r}")
+            object.__setattr__(self, name, float(value))
+        if math.isnan(self.time):
+            raise RecordError("time: must be a number, got NaN")
+        for name in ("cell", "object"):
+            value = getattr(self, name)
+            if not isinstance(value, str) or any(c in value for c in "\r\n"):
+                raise RecordError(f"{name}: must be a one-line string, got {value!r}")
+        if self.area is not None and (isinstance(self.area, bool) or not isinstance(self.area, int)
+                                      or self.area < 1):
+            raise RecordError(f"area: must be an integer >= 1 or empty, got {self.area!r}")
+        if self.method not in METHODS:
+            raise RecordError(f"method: must be one of {', '.join(METHODS)}, got {self.method!r}")
+        p = self.predicted_probability
+        if not math.isnan(p) and not 0.0 <= p <= 1.0:
+            raise RecordError(f"predicted_probability: must be in [0, 1] or empty, got {p!r}")
+        if self.outcome not in OUTCOMES:
+            raise RecordError(f"outcome: must be one of {', '.join(OUTCOMES)}, got {self.outcome!r}")
+        if self.outcome == "success" and self.failure_cause != "":
+            raise RecordError(f"failure_cause: must be empty on success, got {self.failure_cause!r}")
+        if self.outcome == "failure" and self.failure_cause not in FAILURE_CAUSES:
+            raise RecordError(f"failure_cause: must be one of {', '.join(FAILURE_CAUSES)} on failure,"
+                              f" got {self.failure_cause!r}")
+
+    @property
+    def succeeded(self) -> bool:
+        return self.outcome == "success"
+
+    @property
+    def has_grasp(self) -> bool:
+        """True when the attempt produced a grasp (the three features are numbers)."""
+        return not any(math.isnan(v) for v in (self.calc_x, self.calc_y, self.calc_oz))
+
+    def to_row(self) -> list[str]:
+        """The CSV cells, in RECORD_FIELDS order (floats round-trip exactly: repr)."""
+        out = []
+        for name in RECORD_FIELDS:
+            value = getattr(self, name)
+            if name in _FLOAT_FIELDS:
+                out.append("" if math.isnan(value) else repr(value))
+            elif name == "area":
+                out.append("" if value is None else str(value))
+            else:
+                out.append(value)
+        return out
+
+    @classmethod
+    def from_row(cls, row: list[str]) -> "AttemptRecord":
+        """Parse the CSV cells of one row; raises RecordError naming the field."""
+        if len(row) != len(RECORD_FIELDS):
+            raise RecordError(f"expected {len(RECORD_FIELDS)} fields, got {len(row)}")
+        kwargs: dict[str, object] = {}
+        for name, text in zip(RECORD_FIELDS, row):
+            if name in _FLOAT_FIELDS:
+                if text == "":
+                    kwargs[name] = math.nan
+                    continue
+                try:
+                    kwargs[name] = float(text)
+                except ValueError:
+                    raise RecordError(f"{name}: '{text}' is not a number") from None
+                if math.isnan(kwargs[name]):  # NaN is written as an empty cell, never as text
+                    raise RecordError(f"{name}: '{text}' is not a number")
+            elif name == "area":
+                if text == "":
+                    kwargs[name] = None
+                    continue
+                try:
+                    kwargs[name] = int(text)
+                except ValueError:
+                    raise RecordError(f"area: '{text}' is not an integer") from None
+            else:
+                kwargs[name] = text
+        return cls(**kwargs)  # type: ignore[arg-type]
+
+
+assert tuple(f.name for f in fields(AttemptRecord)) == RECORD_FIELDS
+
+
+def _check_text(path: Path, text: str) -> list[AttemptRecord]:
+    """Parse a whole records file; refuse anything but a clean, complete records log."""
+    if text == "":
+        return []
+    if not text.endswith("\n"):
+        # A last line without its newline is a row cut short (a crash mid-write, or a file
+        # edited by hand): appending after it would glue two rows together.
+        last = text.count("\n") + 1
+        raise RecordError(f"{path}: line {last}: incomplete last line (no newline at the end)")
+    reader = csv.reader(io.StringIO(text, newline=""))
+    records: list[AttemptRecord] = []
+    for row in reader:
+        line = reader.line_num
+        if line == 1 and not records:
+            if tuple(row) != RECORD_FIELDS:
+                raise RecordError(f"{path}: line 1: not a records file (header is "
+                                  f"{','.join(row)!r}, expected {','.join(RECORD_FIELDS)!r})")
+            continue
+        try:
+            records.append(AttemptRecord.from_row(row))
+        except RecordError as exc:
+            raise RecordError(f"{path}: line {line}: {exc}") from None
+    return records
+
+
+def _read_text(path: Path) -> str:
+    try:
+        with open(path, "r", encoding="utf-8", newline="") as fh:
+            return fh.read()
+    except FileNotFoundError:
+        raise RecordError(f"{path}: no such records file") from None
+    except UnicodeDecodeError:
+        raise RecordError(f"{path}: not a records file (not UTF-8 text)") from None
+    except OSError as exc:
+        raise RecordError(f"{path}: cannot read ({exc.strerror})") from None
+
+
+def read_records(path: str | Path) -> list[AttemptRecord]:
+    """Every record of a records file, checked (RecordError names the first bad line)."""
+    p = Path(path)
+    text = _read_text(p)
+    if text == "":
+        raise RecordError(f"{p}: empty file (no header)")
+    return _check_text(p, text)
+
+
+class RecordWriter:
+    """Append-only writer of a records CSV.
+
+    Opening an existing file reads and checks all of it first; a damaged or foreign file is
+    refused (RecordError with the line number) and left untouched. New rows are appended and
+    flushed one by one; the header is written only when the file is new or empty. Two writers
+    on the same file (one after the other, or two processes) both append: each row goes out
+    in one write to a file opened in append mode.
+    """
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        existing = _check_text(self.path, _read_text(self.path)) if self.path.exists() else []
+        self.rows_before = len(existing)
+        try:
+            # newline="": the csv module writes its own line ends ("\r\n" by default, kept as
+            # "\n" here so that the file reads the same with any tool).
+            self._fh = open(self.path, "a", encoding="utf-8", newline="")
+        except OSError as exc:
+            raise RecordError(f"{self.path}: cannot open for appending ({exc.strerror})") from None
+        if self._fh.tell() == 0:
+            self._write(list(RECORD_FIELDS))
+        self.rows_written = 0
+
+    def _write(self, row: list[str]) -> None:
+        buf = io.StringIO()
+        csv.writer(buf, lineterminator="\n").writerow(row)
+        self._fh.write(buf.getvalue())  # one write per row: rows of two writers never interleave
+        self._fh.flush()
+        os.fsync(self._fh.fileno())
+
+    def append(self, rec: AttemptRecord) -> None:
+        """Append one record and flush it to disk."""
+        if not isinstance(rec, AttemptRecord):
+            raise TypeError(f"RecordWriter.append takes an AttemptRecord, got {type(rec).__name__}")
+        if self._fh.closed:
+            raise RecordError(f"{self.path}: writer is closed")
+        self._write(rec.to_row())
+        self.rows_written += 1
+
+    def extend(self, recs: Iterable[AttemptRecord]) -> None:
+        for rec in recs:
+            self.append(rec)
+
+    def close(self) -> None:
+        if not self._fh.closed:
+            self._fh.close()
+
+    def __enter__(self) -> "RecordWriter":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __call__(self, rec: AttemptRecord) -> None:
+        """A writer is an ``on_attempt`` callback (trees.runner.run_session)."""
+        self.append(rec)

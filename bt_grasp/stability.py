@@ -1,0 +1,475 @@
+"""Grasp-stability prediction (thesis 4.4, 5.2): a decision tree on (Calc_X, Calc_Y, Calc_Oz).
+
+:class:`StabilityModel` follows scikit-learn's estimator conventions: ``__init__`` stores the
+hyper-parameters, :meth:`~StabilityModel.fit` learns, the predict methods check that it is
+fitted. Inside is a :class:`sklearn.tree.DecisionTreeClassifier` with the Gini criterion;
+class 1 is a successful grasp. The features are exactly :data:`FEATURES`, in that order, in the
+units of the records (m, m, rad).
+
+:func:`train_stability_model` is the thesis's procedure: a seeded 70/30 split, GridSearchCV
+over max_depth 2-4, min_samples_split 2-10, min_samples_leaf 4-15 (``cfg.stability``), refit
+on the training part with the best parameters, then accuracy, precision, recall and F1 of the
+success class on the held-out part.
+
+Model files. A model is saved as a small envelope: a magic line, one JSON line (feature names,
+the scikit-learn / NumPy / bt_grasp / Python versions, hyper-parameters, metrics, where its
+data came from, a SHA-256 of the payload) and then the pickled estimator. :meth:`load` reads
+and checks the JSON line *before* unpickling, so a model with other features or from another
+scikit-learn version (whose pickles scikit-learn does not support) is refused with a message
+naming what differs. As with any pickle, load only model files you trust.
+
+:func:`default_model` gives the model bundled in ``bt_grasp/data/``; see its docstring.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import pickle
+import platform
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any, Iterable, Sequence
+
+import numpy as np
+
+from bt_grasp.errors import InputError, PlanningError
+
+FEATURES = ("calc_x", "calc_y", "calc_oz")
+MODEL_MAGIC = b"BTGRASP-STABILITY\n"
+MODEL_FORMAT = 1
+SUCCESS = 1
+FAILURE = 0
+
+BUNDLED_MODEL = "stability_model.btgs"
+BUNDLED_RECORDS = "stability_records.csv"
+
+# Attempts whose outcome says nothing about the grasp pose: a gate refusal was never tried,
+# a perception failure had no grasp. They are kept out of the training data.
+NON_GRASP_CAUSES = ("gate", "perception")
+
+
+class StabilityModelError(InputError):
+    """A model file is not usable here (foreign, damaged, other features or versions)."""
+
+
+class TrainingError(InputError):
+    """The records cannot train a model (too few, one class only)."""
+
+
+def _versions() -> dict[str, str]:
+    import sklearn
+
+    from bt_grasp import __version__
+
+    return {"sklearn": sklearn.__version__, "numpy": np.__version__, "bt_grasp": __version__,
+            "python": platform.python_version()}
+
+
+def _as_features(X: Any) -> np.ndarray:
+    arr = np.asarray(X, dtype=float)
+    if arr.ndim != 2 or arr.shape[1] != len(FEATURES):
+        raise PlanningError(f"stability features must be an (N, 3) array of {', '.join(FEATURES)},"
+                            f" got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise PlanningError("stability features must be finite (an attempt without a grasp has"
+                            " nothing to predict)")
+    return arr
+
+
+@dataclass(frozen=True)
+class Metrics:
+    """Test-set metrics of the success class (thesis 5.2.1)."""
+
+    accuracy: float
+    precision: float
+    recall: float
+    f1: float
+    n_test: int
+    confusion: tuple[tuple[int, int], tuple[int, int]]  # [[tn, fp], [fn, tp]], labels (0, 1)
+
+    @classmethod
+    def compute(cls, y_true: np.ndarray, y_pred: np.ndarray) -> "Metrics":
+        from sklearn.metrics import accuracy_score, confusion_matrix, f1_score, precision_score, recall_score
+
+        kw = dict(pos_label=SUCCESS, zero_division=0)
+        cm = confusion_matrix(y_true, y_pred, labels=[FAILURE, SUCCESS])
+        return cls(accuracy=float(accuracy_score(y_true, y_pred)),
+                   precision=float(precision_score(y_true, y_pred, **kw)),
+                   recall=float(recall_score(y_true, y_pred, **kw)),
+                   f1=float(f1_score(y_true, y_pred, **kw)),
+                   n_test=int(len(y_true)),
+                   confusion=((int(cm[0, 0]), int(cm[0, 1])), (int(cm[1, 0]), int(cm[1, 1]))))
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"accuracy": self.accuracy, "precision": self.precision, "recall": self.recall,
+                "f1": self.f1, "n_test": self.n_test, "confusion": [list(r) for r in self.confusion]}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "Metrics":
+        c = d["confusion"]
+        return cls(float(d["accuracy"]), float(d["precision"]), float(d["recall"]), float(d["f1"]),
+                   int(d["n_test"]), ((int(c[0][0]), int(c[0][1])), (int(c[1][0]), int(c[1][1]))))
+
+
+class StabilityModel:
+    """P(success | calc_x, calc_y, calc_oz) from a Gini decision tree.
+
+    Parameters are those of DecisionTreeClassifier; ``random_state`` is the seed of its
+    tie-breaking between equally good splits.
+    """
+
+    def __init__(self, max_depth: int | None = None, min_samples_split: int = 2,
+                 min_samples_leaf: int = 1, random_state: int = 0) -> None:
+        self.max_depth = max_depth
+        self.min_samples_split = min_samples_split
+        self.min_samples_leaf = min_samples_leaf
+        self.random_state = random_state
+        # Provenance, filled by training / loading: where the data came from, metrics.
+        self.info: dict[str, Any] = {}
+        self.metrics: Metrics | None = None
+
+    def get_params(self) -> dict[str, Any]:
+        return {"max_depth": self.max_depth, "min_samples_split": self.min_samples_split,
+                "min_samples_leaf": self.min_samples_leaf, "random_state": self.random_state}
+
+    # ------------------------------------------------------------------ learning
+    def fit(self, X: Any, y: Any) -> "StabilityModel":
+        """Learn from X (N, 3) = [calc_x, calc_y, calc_oz] and y (N,) 1 = success, 0 = failure."""
+        from sklearn.tree import DecisionTreeClassifier
+
+        Xa = _as_features(X)
+        ya = np.asarray(y).astype(int).ravel()
+        if len(ya) != len(Xa):
+            raise PlanningError(f"stability fit: {len(Xa)} feature rows but {len(ya)} labels")
+        if not set(np.unique(ya)) <= {FAILURE, SUCCESS}:
+            raise PlanningError("stability fit: labels must be 1 (success) or 0 (failure)")
+        if len(np.unique(ya)) < 2:
+            raise TrainingError("stability fit: the records hold one class only "
+                                f"({'success' if ya[0] == SUCCESS else 'failure'}); a model needs both")
+        est = DecisionTreeClassifier(criterion="gini", **self.get_params())
+        est.fit(Xa, ya)
+        self.estimator_ = est
+        self.feature_names_in_ = FEATURES
+        self.n_features_in_ = len(FEATURES)
+        return self
+
+    def _check_fitted(self) -> None:
+        if not hasattr(self, "estimator_"):
+            from sklearn.exceptions import NotFittedError
+
+            raise NotFittedError("StabilityModel is not fitted: call fit() or load() first")
+
+    # ------------------------------------------------------------------ prediction
+    def predict_proba(self, X: Any) -> np.ndarray:
+        """Success probability of each row of X (N, 3) -> (N,)."""
+        self._check_fitted()
+        proba = self.estimator_.predict_proba(_as_features(X))
+        col = list(self.estimator_.classes_).index(SUCCESS)
+        return proba[:, col]
+
+    def predict(self, X: Any) -> np.ndarray:
+        """1 (success) / 0 (failure) per row: the tree's own class vote."""
+        self._check_fitted()
+        return self.estimator_.predict(_as_features(X)).astype(int)
+
+    def predict_proba_success(self, x_m: float, y_m: float, oz_rad: float) -> float:
+        """Success probability of one grasp (the gate compares it with cfg.stability.threshold)."""
+        return float(self.predict_proba([[x_m, y_m, oz_rad]])[0])
+
+    @property
+    def estimator(self):  # the fitted DecisionTreeClassifier, for plot_tree and inspection
+        self._check_fitted()
+        return self.estimator_
+
+    def describe(self) -> str:
+        """One line for logs: where the model came from and how good it was on its test set."""
+        source = self.info.get("source", "unknown source")
+        if self.metrics is None:
+            return f"stability model ({source})"
+        m = self.metrics
+        return (f"stability model ({source}): accuracy {m.accuracy:.3f}, precision {m.precision:.3f},"
+                f" recall {m.recall:.3f}, F1 {m.f1:.3f} on {m.n_test} test attempts")
+
+    # ------------------------------------------------------------------ files
+    def save(self, path: str | Path) -> None:
+        """Write the envelope (magic, JSON metadata line, pickled estimator)."""
+        self._check_fitted()
+        payload = pickle.dumps(self.estimator_, protocol=pickle.HIGHEST_PROTOCOL)
+        meta = {"format": MODEL_FORMAT, "feature_names": list(FEATURES), "versions": _versions(),
+                "params": self.get_params(),
+                "metrics": None if self.metrics is None else self.metrics.to_dict(),
+                "info": self.info, "payload_sha256": hashlib.sha256(payload).hexdigest()}
+        line = json.dumps(meta, sort_keys=True).encode("utf-8")
+        p = Path(path)
+        tmp = p.with_name(p.name + ".tmp")
+        try:
+            tmp.write_bytes(MODEL_MAGIC + line + b"\n" + payload)
+            tmp.replace(p)  # never leave half a model behind
+        except OSError as exc:
+            raise StabilityModelError(f"{p}: cannot write ({exc.strerror})") from None
+
+    @staticmethod
+    def read_metadata(path: str | Path) -> dict[str, Any]:
+        """The JSON metadata of a model file, without unpickling anything."""
+        return _read_envelope(Path(path))[0]
+
+    @classmethod
+    def load(cls, path: str | Path) -> "StabilityModel":
+        """Read a model file; refuse another format, other features or another scikit-learn."""
+        p = Path(path)
+        meta, payload = _read_envelope(p)
+        _check_compatible(p, meta)
+        if hashlib.sha256(payload).hexdigest() != meta.get("payload_sha256"):
+            raise StabilityModelError(f"{p}: damaged model file (payload checksum mismatch)")
+        est = pickle.loads(payload)
+        from sklearn.tree import DecisionTreeClassifier
+
+        if not isinstance(est, DecisionTreeClassifier) or est.n_features_in_ != len(FEATURES):
+            raise StabilityModelError(f"{p}: the payload is not a 3-feature DecisionTreeClassifier")
+        params = meta["params"]
+        model = cls(max_depth=params["max_depth"], min_samples_split=params["min_samples_split"],
+                    min_samples_leaf=params["min_samples_leaf"], random_state=params["random_state"])
+        model.estimator_ = est
+        model.feature_names_in_ = FEATURES
+        model.n_features_in_ = len(FEATURES)
+        model.info = dict(meta.get("info") or {})
+        model.info["path"] = str(p)
+        model.info["versions"] = meta["versions"]
+        model.metrics = None if meta.get("metrics") is None else Metrics.from_dict(meta["metrics"])
+        return model
+
+
+def _read_envelope(p: Path) -> tuple[dict[str, Any], bytes]:
+    try:
+        data = p.read_bytes()
+    except FileNotFoundError:
+        raise StabilityModelError(f"{p}: no such model file") from None
+    except OSError as exc:
+        raise StabilityModelError(f"{p}: cannot read ({exc.strerror})") from None
+    if not data.startswith(MODEL_MAGIC):
+        raise StabilityModelError(f"{p}: not a bt-grasp stability model (train one with"
+                                  " `bt-grasp train RECORDS.csv`)")
+    rest = data[len(MODEL_MAGIC):]
+    line, sep, payload = rest.partition(b"\n")
+    try:
+        meta = json.loads(line.decode("utf-8"))
+        if not sep or not isinstance(meta, dict):
+            raise ValueError
+    except (ValueError, UnicodeDecodeError):
+        raise StabilityModelError(f"{p}: damaged model file (metadata line unreadable)") from None
+    return meta, payload
+
+
+def _check_compatible(p: Path, meta: dict[str, Any]) -> None:
+    if meta.get("format") != MODEL_FORMAT:
+        raise StabilityModelError(f"{p}: model file format {meta.get('format')!r}, this bt_grasp"
+                                  f" reads format {MODEL_FORMAT}")
+    names = tuple(meta.get("feature_names") or ())
+    if names != FEATURES:
+        raise StabilityModelError(f"{p}: model features ({', '.join(map(str, names))}) differ from"
+                                  f" the records' ({', '.join(FEATURES)})")
+    here = _versions()["sklearn"]
+    there = (meta.get("versions") or {}).get("sklearn")
+    if there != here:
+        raise StabilityModelError(f"{p}: model trained with scikit-learn {there}, this is"
+                                  f" scikit-learn {here} (its pickles do not carry across"
+                                  " versions): retrain with `bt-grasp train RECORDS.csv`")
+
+
+# --------------------------------------------------------------------------- training
+def records_to_xy(records: Iterable[Any]) -> tuple[np.ndarray, np.ndarray]:
+    """Training data from AttemptRecords: the attempts that tried a grasp.
+
+    Gate refusals and perception failures are dropped (NON_GRASP_CAUSES), as are rows without
+    a grasp (NaN features). y is 1 for success, 0 for failure.
+    """
+    X, y = [], []
+    for r in records:
+        if r.failure_cause in NON_GRASP_CAUSES or not r.has_grasp:
+            continue
+        X.append((r.calc_x, r.calc_y, r.calc_oz))
+        y.append(SUCCESS if r.succeeded else FAILURE)
+    return np.asarray(X, dtype=float).reshape(-1, len(FEATURES)), np.asarray(y, dtype=int)
+
+
+@dataclass(frozen=True)
+class TrainingResult:
+    model: StabilityModel
+    metrics: Metrics
+    best_params: dict[str, int]
+    n_records: int
+    n_train: int
+    n_test: int
+    n_success: int
+    n_failure: int
+    cv_score: float  # mean cross-validated accuracy of the best parameters
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+def train_stability_model(X: Any, y: Any, cfg: Any, seed: int = 0,
+                          source: str = "") -> TrainingResult:
+    """The thesis's procedure (4.4.2); ``cfg`` is a StabilityConfig.
+
+    Refinements over the text, both for small record sets: the 70/30 split and the
+    cross-validation folds are stratified, so that both classes reach every part.
+    """
+    from sklearn.model_selection import GridSearchCV, StratifiedKFold, train_test_split
+    from sklearn.tree import DecisionTreeClassifier
+
+    Xa = _as_features(X) if len(np.asarray(X)) else np.zeros((0, len(FEATURES)))
+    ya = np.asarray(y, dtype=int).ravel()
+    n = len(ya)
+    n_success = int(np.sum(ya == SUCCESS))
+    n_failure = n - n_success
+    if n < cfg.min_records:
+        raise TrainingError(f"too few usable attempts to train: {n} (need at least"
+                            f" {cfg.min_records}; gate and perception failures do not count)")
+    if n_success == 0 or n_failure == 0:
+        only = "success" if n_failure == 0 else "failure"
+        raise TrainingError(f"the records hold one class only ({n} attempts, all {only}):"
+                            " a stability model needs successes and failures")
+    minority = min(n_success, n_failure)
+    # The minority class must reach every cross-validation fold of the training part.
+    need = math.ceil(cfg.cv_folds / (1.0 - cfg.test_fraction)) + 1
+    if minority < need:
+        which = "failures" if n_failure < n_success else "successes"
+        raise TrainingError(f"too few {which} to train: {minority} (need at least {need} for"
+                            f" {cfg.cv_folds}-fold cross-validation after a"
+                            f" {1 - cfg.test_fraction:.0%}/{cfg.test_fraction:.0%} split)")
+    X_tr, X_te, y_tr, y_te = train_test_split(Xa, ya, test_size=cfg.test_fraction,
+                                              random_state=seed, stratify=ya)
+    grid = {"max_depth": list(cfg.max_depth), "min_samples_split": list(cfg.min_samples_split),
+            "min_samples_leaf": list(cfg.min_samples_leaf)}
+    search = GridSearchCV(DecisionTreeClassifier(criterion="gini", random_state=seed), grid,
+                          cv=StratifiedKFold(n_splits=cfg.cv_folds, shuffle=True, random_state=seed),
+                          scoring="accuracy", n_jobs=1)
+    search.fit(X_tr, y_tr)
+    best = {k: int(v) for k, v in search.best_params_.items()}
+    model = StabilityModel(random_state=seed, **best).fit(X_tr, y_tr)
+    metrics = Metrics.compute(y_te, model.predict(X_te))
+    model.metrics = metrics
+    model.info = {"source": source or "records", "seed": seed, "n_records": n,
+                  "n_train": int(len(y_tr)), "n_test": int(len(y_te)), "n_success": n_success,
+                  "n_failure": n_failure, "best_params": best,
+                  "cv_accuracy": float(search.best_score_), "test_fraction": cfg.test_fraction}
+    return TrainingResult(model=model, metrics=metrics, best_params=best, n_records=n,
+                          n_train=int(len(y_tr)), n_test=int(len(y_te)), n_success=n_success,
+                          n_failure=n_failure, cv_score=float(search.best_score_))
+
+
+# --------------------------------------------------------------------------- the prior
+# The thesis's findings (5.2.2), used only until a model is trained on a cell's own records:
+# beyond x = 0.625 m grasps fail whatever Oz (inverse kinematics); beyond x = 0.455 m an
+# Oz > 3pi/2 fails consistently; Oz > 3pi/2 is worse everywhere; x > 0.225 m is the harder
+# half of the belt. The success probabilities of the regions below are ours (the thesis gives
+# none); drawn uniformly over the whole belt, about 57% of the prior's attempts succeed (the
+# thesis's own dataset, concentrated on reachable poses, had 76%).
+PRIOR_X_IK_M = 0.625
+PRIOR_X_OZ_M = 0.455
+PRIOR_X_SPLIT_M = 0.225
+PRIOR_OZ_LIMIT_RAD = 1.5 * math.pi
+PRIOR_P_SUCCESS = {"ik": 0.05, "far_large_oz": 0.10, "large_oz": 0.55, "far": 0.80, "near": 0.95}
+# The belt in the base frame (thesis 4.5.1) and the original Oz range [pi/2, 2pi] of the
+# thesis's dataset (before the yaw fix, Oz up to 2pi occurred).
+PRIOR_X_RANGE_M = (-0.481, 0.935)
+PRIOR_Y_RANGE_M = (0.355, 0.547)
+PRIOR_OZ_RANGE_RAD = (0.5 * math.pi, 2.0 * math.pi)
+
+
+def prior_success_probability(x_m: float, y_m: float, oz_rad: float) -> float:
+    """The documented prior's success probability of one grasp (y does not matter)."""
+    if x_m > PRIOR_X_IK_M:
+        return PRIOR_P_SUCCESS["ik"]
+    if oz_rad > PRIOR_OZ_LIMIT_RAD:
+        return PRIOR_P_SUCCESS["far_large_oz" if x_m > PRIOR_X_OZ_M else "large_oz"]
+    return PRIOR_P_SUCCESS["far" if x_m > PRIOR_X_SPLIT_M else "near"]
+
+
+def synthetic_prior_data(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """A seeded synthetic attempt set drawn from :func:`prior_success_probability`.
+
+    Poses uniform over the belt and the thesis's original Oz range; outcomes Bernoulli.
+    """
+    rng = np.random.default_rng(seed)
+    X = np.column_stack([rng.uniform(*PRIOR_X_RANGE_M, n), rng.uniform(*PRIOR_Y_RANGE_M, n),
+                         rng.uniform(*PRIOR_OZ_RANGE_RAD, n)])
+    p = np.array([prior_success_probability(*row) for row in X])
+    y = (rng.random(n) < p).astype(int)
+    return X, y
+
+
+PRIOR_CELL = "synthetic-prior"
+PRIOR_N_RECORDS = 400  # with seed 0 the grid search finds a depth-3 tree, as in the thesis
+PRIOR_SEED = 0
+
+
+def synthetic_prior_records(n: int, seed: int) -> list[Any]:
+    """:func:`synthetic_prior_data` as AttemptRecords (cell "synthetic-prior", no object/area)."""
+    from bt_grasp.records import AttemptRecord
+
+    X, y = synthetic_prior_data(n, seed)
+    return [AttemptRecord(time=float(i), cell=PRIOR_CELL, object="", area=None, method="novel",
+                          calc_x=float(r[0]), calc_y=float(r[1]), calc_oz=float(r[2]),
+                          predicted_probability=math.nan,
+                          outcome="success" if label == SUCCESS else "failure",
+                          failure_cause="" if label == SUCCESS else "other")
+            for i, (r, label) in enumerate(zip(X, y))]
+
+
+# --------------------------------------------------------------------------- bundled model
+def bundled_path(name: str) -> Path:
+    return Path(str(resources.files("bt_grasp") / "data" / name))
+
+
+def default_model() -> StabilityModel:
+    """The model bundled in ``bt_grasp/data/`` (its ``info["source"]`` says what it is).
+
+    The bundle is a model file and the records it was trained on. If the installed
+    scikit-learn differs from the one that wrote the model file, the model is refit from the
+    bundled records with the stored hyper-parameters and split seed (deterministic, a few
+    milliseconds), and ``info["refit"]`` says so: a fresh install with another scikit-learn
+    still gets the same decision rules instead of a refusal.
+    """
+    model_file = bundled_path(BUNDLED_MODEL)
+    try:
+        return StabilityModel.load(model_file)
+    except StabilityModelError:
+        meta = StabilityModel.read_metadata(model_file)
+        if tuple(meta.get("feature_names") or ()) != FEATURES or meta.get("format") != MODEL_FORMAT:
+            raise
+    return _refit_bundled(meta)
+
+
+def _refit_bundled(meta: dict[str, Any]) -> StabilityModel:
+    from sklearn.model_selection import train_test_split
+
+    from bt_grasp.records import read_records
+
+    info = dict(meta.get("info") or {})
+    X, y = records_to_xy(read_records(bundled_path(BUNDLED_RECORDS)))
+    test_fraction = info.get("test_fraction", 0.3)
+    X_tr, X_te, y_tr, y_te = train_test_split(X, y, test_size=test_fraction,
+                                              random_state=info.get("seed", 0), stratify=y)
+    params = meta["params"]
+    model = StabilityModel(**params).fit(X_tr, y_tr)
+    model.metrics = Metrics.compute(y_te, model.predict(X_te))
+    model.info = info
+    model.info["refit"] = (f"refit from the bundled records: scikit-learn"
+                           f" {(meta.get('versions') or {}).get('sklearn')} wrote the model file,"
+                           f" this is {_versions()['sklearn']}")
+    return model
+
+
+def load_model(path: str | Path | None) -> StabilityModel:
+    """A model file, or the bundled default when ``path`` is None (cfg.stability.model_path)."""
+    return default_model() if path is None else StabilityModel.load(path)
+
+
+def model_from_records(records: Sequence[Any], cfg: Any, seed: int = 0,
+                       source: str = "") -> TrainingResult:
+    """Train on AttemptRecords (the `bt-grasp train` path)."""
+    X, y = records_to_xy(records)
+    return train_stability_model(X, y, cfg, seed=seed, source=source)
+
