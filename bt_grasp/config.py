@@ -332,15 +332,62 @@ def parse_faults(text: str) -> dict[str, float]:
 # --------------------------------------------------------------------------- sim
 @dataclass(frozen=True)
 class SimConfig:
-    """The simulated cell (MuJoCo)."""
+    """The simulated cell (MuJoCo): geometry, camera, controllers, placement."""
 
     timestep_s: float = 0.002
     camera_noise_std: float = 2.0  # grey levels, per pixel
     seed: int = 0
+    # The belt's top surface in the base frame (thesis 4.5.1: x -0.481..0.935, y 0.355..0.547);
+    # its top is at kinematics.belt_height_m. The camera maps perception.roi_px onto it.
+    belt_x_range_m: tuple[float, float] = (-0.481, 0.935)
+    belt_y_range_m: tuple[float, float] = (0.355, 0.547)
+    # Height of the camera's optical centre above the belt: perspective shifts an object's top
+    # outwards by (distance from the optical axis) * height / camera_height, so it is high.
+    camera_height_m: float = 3.0
+    # Belt areas 1..4 as x ranges, area 1 at the far end next to the reach limit.
+    area_x_ranges_m: tuple[tuple[float, float], ...] = ((0.45, 0.65), (0.25, 0.45),
+                                                        (0.05, 0.25), (-0.15, 0.05))
+    placement_margin_m: float = 0.008  # gap to the belt's edges and between spawned objects
+    placement_tries: int = 200
+    instances_per_object: int = 2  # how many of each object can be on the belt at once
+    spawn_settle_s: float = 0.05
+    belt_speed_m_s: float = 0.1
+    # Arm joint position servos (the Panda's torque limits from the URDF bound them).
+    arm_kp_nm_rad: tuple[float, ...] = (4500.0, 4500.0, 3500.0, 3500.0, 2000.0, 2000.0, 2000.0)
+    arm_kv_nms_rad: tuple[float, ...] = (450.0, 450.0, 350.0, 350.0, 200.0, 200.0, 200.0)
+    arm_settle_tolerance_rad: float = 2e-3
+    arm_settle_timeout_s: float = 1.0
+    arm_start_tolerance_rad: float = 0.05  # a trajectory must start this close to the arm
+    # Gripper: the fingers' set point moves at finger_speed_m_s; a force-limited servo.
+    finger_speed_m_s: float = 0.1
+    finger_kp_n_m: float = 2000.0
+    finger_settle_s: float = 0.05  # fingers still this long: the close/open is done
+    taxel_noise_n: float = 0.5  # taxel_dropout's "noise" mode, per taxel (half-normal scale)
 
     def __post_init__(self) -> None:
         _require(self.timestep_s > 0, "timestep_s", "must be > 0")
         _require(self.camera_noise_std >= 0, "camera_noise_std", "must be >= 0")
+        for name in ("belt_x_range_m", "belt_y_range_m"):
+            lo, hi = getattr(self, name)
+            _require(hi > lo, name, "must be [low, high] with high > low")
+        _require(self.camera_height_m > 0, "camera_height_m", "must be > 0")
+        _require(len(self.area_x_ranges_m) >= 1, "area_x_ranges_m", "must list at least one area")
+        for lo, hi in self.area_x_ranges_m:
+            _require(hi > lo, "area_x_ranges_m", "each area must be [low, high] with high > low")
+            _require(self.belt_x_range_m[0] <= lo and hi <= self.belt_x_range_m[1],
+                     "area_x_ranges_m", "each area must lie on the belt (belt_x_range_m)")
+        _require(self.placement_margin_m >= 0, "placement_margin_m", "must be >= 0")
+        _require(self.placement_tries >= 1, "placement_tries", "must be >= 1")
+        _require(self.instances_per_object >= 1, "instances_per_object", "must be >= 1")
+        _require(self.spawn_settle_s >= 0, "spawn_settle_s", "must be >= 0")
+        _require(self.belt_speed_m_s > 0, "belt_speed_m_s", "must be > 0")
+        for name in ("arm_kp_nm_rad", "arm_kv_nms_rad"):
+            v = getattr(self, name)
+            _require(len(v) == 7 and all(x > 0 for x in v), name, "must be 7 values > 0")
+        for name in ("arm_settle_tolerance_rad", "arm_settle_timeout_s", "arm_start_tolerance_rad",
+                     "finger_speed_m_s", "finger_kp_n_m", "finger_settle_s"):
+            _require(getattr(self, name) > 0, name, "must be > 0")
+        _require(self.taxel_noise_n >= 0, "taxel_noise_n", "must be >= 0")
 
 
 # --------------------------------------------------------------------------- tree
@@ -353,11 +400,27 @@ class TreeConfig:
     max_perception_attempts: int = 3
     # The release bin, robot base frame: where Place opens the gripper.
     place_position_m: tuple[float, float, float] = (0.35, -0.35, 0.25)
+    # An object given up on is ignored by later perception within this radius of where it was.
+    skip_radius_m: float = 0.05
+    # Re-perceive and pick again after the object is lost in lift or transport, this many times.
+    max_lost_object_retries: int = 1
+    # arm.recover() calls before the fault recovery gives up.
+    max_recover_attempts: int = 3
+    # A stored joint trajectory is re-planned from the arm's reading when they differ by more.
+    replan_tolerance_rad: float = 5e-4
+    # The arm counts as at a pose (the ready pose) within this, per joint.
+    at_pose_tolerance_rad: float = 0.01
 
     def __post_init__(self) -> None:
         _require(self.tick_period_s > 0, "tick_period_s", "must be > 0")
         _require(self.conveyor_advance_m >= 0, "conveyor_advance_m", "must be >= 0")
         _require(self.max_perception_attempts >= 1, "max_perception_attempts", "must be >= 1")
+        _require(len(self.place_position_m) == 3, "place_position_m", "must be [x, y, z]")
+        _require(self.skip_radius_m > 0, "skip_radius_m", "must be > 0")
+        _require(self.max_lost_object_retries >= 0, "max_lost_object_retries", "must be >= 0")
+        _require(self.max_recover_attempts >= 1, "max_recover_attempts", "must be >= 1")
+        _require(self.replan_tolerance_rad > 0, "replan_tolerance_rad", "must be > 0")
+        _require(self.at_pose_tolerance_rad > 0, "at_pose_tolerance_rad", "must be > 0")
 
 
 # --------------------------------------------------------------------------- real cell
