@@ -208,17 +208,20 @@ class KinematicsConfig:
 
     tcp_frame: str = "panda_hand_tcp"
     position_tolerance_m: float = 1e-4
-    yaw_tolerance_rad: float = 1e-3
+    yaw_tolerance_rad: float = 1e-3  # on the whole orientation error (yaw and tilt)
     max_iterations: int = 200
+    # DLS damping lambda = max(min(damping, |log6 error|^2), min_damping): full far from the
+    # target, fading near it (Levenberg-Marquardt) so the last steps converge fast.
     damping: float = 1e-3
-    max_restarts: int = 8
+    min_damping: float = 1e-9
+    max_restarts: int = 30  # random seeds after the current configuration (stalled runs stop early)
     seed: int = 0
     grasp_height_m: float = 0.02  # TCP height above the belt plane at the grasp
     approach_height_m: float = 0.15  # above the grasp, where the descent starts
     lift_height_m: float = 0.15
     belt_height_m: float = 0.0  # belt plane z in the base frame
     # Largest joint change of one DLS step: far from the target the linearisation misleads.
-    max_step_rad: float = 0.5
+    max_step_rad: float = 1.0  # L2 norm of the step
     # A DLS run stops (fails) after stall_iterations without its error dropping by the
     # fraction stall_improvement: it is pinned at a limit or stuck, the next seed does better.
     stall_iterations: int = 8
@@ -234,6 +237,7 @@ class KinematicsConfig:
         _require(self.yaw_tolerance_rad > 0, "yaw_tolerance_rad", "must be > 0")
         _require(self.max_iterations >= 1, "max_iterations", "must be >= 1")
         _require(self.damping > 0, "damping", "must be > 0")
+        _require(0 < self.min_damping <= self.damping, "min_damping", "must be in (0, damping]")
         _require(self.max_restarts >= 0, "max_restarts", "must be >= 0")
         _require(self.max_step_rad > 0, "max_step_rad", "must be > 0")
         _require(self.stall_iterations >= 1, "stall_iterations", "must be >= 1")
