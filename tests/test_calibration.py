@@ -173,3 +173,54 @@ def test_grasp_with_coincident_contacts_is_refused():
     cal = PixelCalibration.from_config(CalibrationConfig())
     with pytest.raises(InputError, match="coincide"):
         cal.grasp_to_robot(_grasp((900.0, 960.0), (900.0, 960.0)))
+
+
+# --------------------------------------------------------------------------- bt-grasp calibrate
+def _pairs_csv(path, px, xy, header="u_px,v_px,x_m,y_m"):
+    lines = [header] + [f"{u},{v},{x},{y}" for (u, v), (x, y) in zip(px, xy)]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def test_calibrate_cli_writes_a_config_that_maps_like_the_pairs(tmp_path, capsys):
+    from bt_grasp.cli import main
+    from bt_grasp.config import load_config
+
+    h_true = np.array([[1.2e-3, 2e-5, -1.1], [-1e-5, 1.15e-3, -0.73], [3e-6, -2e-6, 1.0]])
+    px = np.array(BELT_CORNERS_PX + [(1100, 1000)], float)
+    xy = PixelCalibration(h_true).px_to_base(px)
+    base_cfg = tmp_path / "base.toml"
+    base_cfg.write_text("[grasp]\nrotations = 18\n")
+    out = tmp_path / "cell.toml"
+    code = main(["calibrate", str(_pairs_csv(tmp_path / "p.csv", px, xy)), "--config",
+                 str(base_cfg), "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 0 and "5 pairs" in err and "RMS" in err
+    cfg = load_config(out)
+    assert cfg.grasp.rotations == 18                      # the other sections are kept
+    np.testing.assert_allclose(PixelCalibration.from_config(cfg.calibration).px_to_base(px), xy,
+                               atol=FIT_ATOL_M)
+
+
+@pytest.mark.parametrize("rows, header, fragment", [
+    (3, "u_px,v_px,x_m,y_m", "at least 4"),
+    (4, "u,v,x,y", "header"),
+])
+def test_calibrate_cli_refuses_bad_pairs_files(tmp_path, capsys, rows, header, fragment):
+    from bt_grasp.cli import main
+
+    path = _pairs_csv(tmp_path / "p.csv", BELT_CORNERS_PX[:rows], BELT_CORNERS_M[:rows], header)
+    assert main(["calibrate", str(path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and fragment in err and "p.csv" in err
+
+
+def test_calibrate_cli_names_the_bad_line(tmp_path, capsys):
+    from bt_grasp.cli import main
+
+    path = _pairs_csv(tmp_path / "p.csv", BELT_CORNERS_PX, BELT_CORNERS_M)
+    path.write_text(path.read_text() + "1,2,three,4\n")
+    assert main(["calibrate", str(path)]) == 2
+    assert "p.csv:6" in capsys.readouterr().err
+    assert main(["calibrate", str(tmp_path / "none.csv")]) == 2
+    assert "no such file" in capsys.readouterr().err

@@ -17,6 +17,7 @@ from bt_grasp.errors import BtGraspError
 # Sub-command modules, in the order `bt-grasp --help` lists them.
 COMMAND_MODULES = (
     "plan",
+    "calibrate",
     "train",
 )
 
