@@ -19,6 +19,7 @@ COMMAND_MODULES = (
     "plan",
     "calibrate",
     "train",
+    "experiment",
 )
 
 EXIT_USAGE = 2

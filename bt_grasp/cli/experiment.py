@@ -1,0 +1,302 @@
+"""``bt-grasp experiment``: the thesis's comparative experiment (5.3) in the simulated cell.
+
+    bt-grasp experiment --method novel|baseline|both --objects simple|complex|NAMES
+        --trials-per-area N [--areas 1,2,3,4] [--seed S] [--faults NAME=P,...] [--out DIR]
+
+Each trial spawns one object in one belt area of the simulated cell and runs one pick with
+the behaviour tree (trees.runner.run_session, picks=1); every attempt is appended to
+DIR/records.csv as it ends. At the end: DIR/summary.json, the four bar charts of thesis
+figures 43-46 (per object and per area, overall and excluding IK errors) and DIR/report.md
+with the thesis's numbers beside ours. One progress line per trial on stderr.
+
+The trial seeds depend on (seed, object, area, repeat) only, so both methods meet the same
+object in the same pose. ``--no-gate`` sets the stability threshold to 0: every grasp is tried
+(the model's probability is still recorded), which is what training data and the
+``--evaluate-gate MODEL`` count (attempts a gate would have avoided, good grasps it would
+have lost) need.
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import shlex
+import sys
+import time
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+from bt_grasp.config import CellConfig, load_config, parse_faults
+from bt_grasp.errors import InputError
+from bt_grasp.experiment import (THESIS_RESULTS, RunSpec, Trial, TrialOutcome, gate_effect,
+                                 judge_trial, parse_areas, parse_methods, parse_objects,
+                                 plan_trials, render_report, summarise, summarise_method)
+from bt_grasp.records import AttemptRecord, RecordWriter
+
+RECORDS_NAME = "records.csv"
+SUMMARY_NAME = "summary.json"
+REPORT_NAME = "report.md"
+CHART_FIGURES = {  # file stem -> (summary key, title, thesis figure)
+    "per_object_overall": ("per_object", "Success rate per object (overall)", 43),
+    "per_object_excluding_ik": ("per_object_excluding_ik", "Success rate per object (excluding IK errors)", 44),
+    "per_area_overall": ("per_area", "Success rate per area (overall)", 45),
+    "per_area_excluding_ik": ("per_area_excluding_ik", "Success rate per area (excluding IK errors)", 46),
+}
+CHART_SIZE_IN = (8.0, 4.5)
+CHART_DPI = 120
+METHOD_COLOURS = {"novel": "#1f77b4", "baseline": "#ff7f0e"}
+
+TrialRunner = Callable[[Trial], Sequence[AttemptRecord]]
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("experiment", help="run the thesis's comparative grasping experiment in the sim",
+                       description=__doc__.split("\n\n")[0])
+    p.add_argument("--method", default="both", help="novel, baseline or both (default both)")
+    p.add_argument("--objects", default="simple",
+                   help="simple, complex, all or comma-separated object names (default simple)")
+    p.add_argument("--trials-per-area", type=int, required=True, metavar="N",
+                   help="trials per object and area (the thesis: 5)")
+    p.add_argument("--areas", default="1,2,3,4", help="belt areas, comma-separated (default 1,2,3,4)")
+    p.add_argument("--seed", type=int, default=0, help="seed of every trial (default 0)")
+    p.add_argument("--faults", default="", metavar="NAME=P,...",
+                   help="injected fault probabilities, e.g. gripper_no_close=0.05")
+    p.add_argument("--out", default="experiment", metavar="DIR", help="output folder (default ./experiment)")
+    p.add_argument("--config", default=None, metavar="CELL.toml", help="cell config (default: thesis values)")
+    p.add_argument("--model", default=None, metavar="MODEL",
+                   help="stability model the gate uses (default: [stability] model_path or the bundled one)")
+    p.add_argument("--no-gate", action="store_true",
+                   help="try every grasp (threshold 0; the probability is still recorded)")
+    p.add_argument("--evaluate-gate", default=None, metavar="MODEL",
+                   help="count what a gate with MODEL would have done to this run's attempts")
+    p.set_defaults(func=run)
+
+
+# --------------------------------------------------------------------------- the loop
+def run_trials(trials: Sequence[Trial], run_trial: TrialRunner, writer: RecordWriter,
+               progress: Callable[[str], None] | None = None) -> list[TrialOutcome]:
+    """Run every trial in order, append its records as they come, judge it, report progress."""
+    outcomes: list[TrialOutcome] = []
+    wins: dict[str, list[int]] = {}
+    width = len(str(len(trials)))
+    for t in trials:
+        start = time.monotonic()
+        records = list(run_trial(t))
+        for r in records:
+            writer.append(r)
+        o = judge_trial(t, records, duration_s=time.monotonic() - start)
+        outcomes.append(o)
+        w = wins.setdefault(t.method, [0, 0])
+        w[0] += o.success
+        w[1] += 1
+        if progress is not None:
+            what = "success" if o.success else f"failure ({o.cause})"
+            progress(f"[{t.index + 1:>{width}}/{len(trials)}] {t.method} {t.object} area {t.area}"
+                     f" #{t.repeat + 1}: {what}, {o.attempts} attempt(s), {o.duration_s:.1f} s"
+                     f" | {t.method} {w[0]}/{w[1]}")
+    return outcomes
+
+
+def label_records(records: Sequence[AttemptRecord], trial: Trial) -> list[AttemptRecord]:
+    """The experiment knows what it spawned: fill the object and area the tree could not know."""
+    out = []
+    for r in records:
+        changes: dict[str, Any] = {}
+        if not r.object:
+            changes["object"] = trial.object
+        if r.area is None:
+            changes["area"] = trial.area
+        out.append(dataclasses.replace(r, **changes) if changes else r)
+    return out
+
+
+class SimTrialRunner:
+    """One trial = clear the belt, spawn the object, one pick by the tree (run_session)."""
+
+    def __init__(self, cfg: CellConfig, model: Any, seed: int) -> None:
+        self.cfg = cfg
+        self.model = model
+        self.seed = seed
+        self.sim = None
+
+    def __enter__(self) -> "SimTrialRunner":
+        from bt_grasp.drivers.sim.cell import SimCell
+
+        self.sim = SimCell(self.cfg, seed=self.seed)
+        self.sim.connect()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self.sim is not None:
+            self.sim.disconnect()
+            self.sim = None
+
+    def __call__(self, trial: Trial) -> list[AttemptRecord]:
+        from bt_grasp.trees.runner import run_session
+
+        assert self.sim is not None, "SimTrialRunner used outside its with-block"
+        self.sim.clear_objects()
+        self.sim.spawn([(trial.object, trial.area)], seed=trial.seed)
+        records: list[AttemptRecord] = []
+        run_session(self.sim.as_cell(), self.cfg, picks=1, method=trial.method, model=self.model,
+                    seed=trial.seed, on_attempt=records.append)
+        return label_records(records, trial)
+
+
+# --------------------------------------------------------------------------- outputs
+def write_charts(summary: dict[str, Any], out_dir: Path) -> list[str]:
+    """Grouped bars per object / per area, overall and excluding IK (thesis figures 43-46)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    methods = summary["methods"]
+    comparable = summary["run"]["object_set"] == "simple"
+    names = []
+    for stem, (key, title, fig_no) in CHART_FIGURES.items():
+        cats = list(next(iter(methods.values()))[key])
+        labels = [f"area {c}" if key.startswith("per_area") else c.replace("_", " ") for c in cats]
+        x = np.arange(len(cats))
+        width = 0.8 / max(1, len(methods))
+        fig, ax = plt.subplots(figsize=CHART_SIZE_IN)
+        try:
+            for i, (m, s) in enumerate(methods.items()):
+                vals = [s[key][c] for c in cats]
+                heights = [0.0 if v is None else 100.0 * v for v in vals]
+                bars = ax.bar(x + (i - (len(methods) - 1) / 2) * width, heights, width,
+                              label=m, color=METHOD_COLOURS.get(m))
+                for b, v in zip(bars, vals):
+                    ax.annotate("n/a" if v is None else f"{100 * v:.0f}", (b.get_x() + b.get_width() / 2,
+                                b.get_height()), ha="center", va="bottom", fontsize=8)
+                if comparable:
+                    ref = THESIS_RESULTS[m]["excluding_ik" if "excluding" in key else "overall"]
+                    ax.axhline(100 * ref, color=METHOD_COLOURS.get(m), linestyle="--", linewidth=1,
+                               label=f"thesis {m} {100 * ref:.0f}%")
+            ax.set_xticks(x, labels, rotation=20 if len(cats) > 4 else 0)
+            ax.set_ylim(0, 110)
+            ax.set_ylabel("success rate (%)")
+            ax.set_title(f"{title} - cf. thesis figure {fig_no}")
+            # Below the axes: inside, the legend would hide bars near 100%.
+            ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.18), ncol=4)
+            path = out_dir / f"{stem}.png"
+            fig.savefig(path, dpi=CHART_DPI, bbox_inches="tight")
+        finally:
+            plt.close(fig)
+        names.append(path.name)
+    return names
+
+
+def _evaluate_gate(records: Sequence[AttemptRecord], model_path: str, threshold: float,
+                   methods: Sequence[str]) -> dict[str, Any]:
+    from bt_grasp.stability import NON_GRASP_CAUSES, StabilityModel
+
+    model = StabilityModel.load(model_path)
+    out = {}
+    for m in methods:
+        tried = [r for r in records if r.method == m and r.has_grasp
+                 and r.failure_cause not in NON_GRASP_CAUSES]
+        probs = model.predict_proba([[r.calc_x, r.calc_y, r.calc_oz] for r in tried]) if tried else []
+        out[m] = gate_effect(tried, probs, threshold).to_dict()
+        out[m]["model"] = model.describe()
+    return out
+
+
+def write_outputs(out_dir: Path, spec: RunSpec, outcomes: Sequence[TrialOutcome],
+                  records: Sequence[AttemptRecord], evaluate_gate: str | None,
+                  threshold: float, notes: Sequence[str] = ()) -> dict[str, Any]:
+    extra = {}
+    if evaluate_gate:
+        extra["gate_effect"] = _evaluate_gate(records, evaluate_gate, threshold, spec.methods)
+    summary = summarise(outcomes, spec, extra)
+    (out_dir / SUMMARY_NAME).write_text(json.dumps(summary, indent=2, sort_keys=False) + "\n")
+    charts = write_charts(summary, out_dir)
+    failures = {m: summarise_method(outcomes, m, spec.objects, spec.areas).failures
+                for m in spec.methods}
+    (out_dir / REPORT_NAME).write_text(render_report(summary, failures, charts, notes))
+    return summary
+
+
+# --------------------------------------------------------------------------- the command
+def _command_line(args: argparse.Namespace) -> str:
+    parts = ["bt-grasp", "experiment", "--method", args.method, "--objects", args.objects,
+             "--trials-per-area", str(args.trials_per_area), "--areas", args.areas,
+             "--seed", str(args.seed)]
+    for flag, value in (("--faults", args.faults), ("--config", args.config), ("--model", args.model),
+                        ("--evaluate-gate", args.evaluate_gate)):
+        if value:
+            parts += [flag, value]
+    if args.no_gate:
+        parts.append("--no-gate")
+    parts += ["--out", args.out]
+    return shlex.join(parts)
+
+
+def prepare(args: argparse.Namespace) -> tuple[CellConfig, RunSpec, tuple[Trial, ...], Path]:
+    """Check every argument before anything runs or is written."""
+    cfg = load_config(args.config)
+    faults = parse_faults(args.faults) if args.faults else {}
+    if faults:
+        cfg = cfg.with_section("faults", **faults)
+    if args.no_gate:
+        cfg = cfg.with_section("stability", threshold=0.0)
+    methods = parse_methods(args.method)
+    objects = parse_objects(args.objects)
+    areas = parse_areas(args.areas)
+    trials = plan_trials(methods, objects, areas, args.trials_per_area, args.seed)
+    out = Path(args.out)
+    if (out / RECORDS_NAME).exists():
+        raise InputError(f"--out {out}: {RECORDS_NAME} already there (records are never"
+                         " rewritten): choose another folder")
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out}: not a folder")
+    gate = "off (threshold 0)" if args.no_gate else (args.model or cfg.stability.model_path
+                                                     or "bundled model")
+    spec = RunSpec(methods=methods, objects=objects, areas=areas,
+                   trials_per_area=args.trials_per_area, seed=args.seed, faults=faults,
+                   gate=gate, command=_command_line(args))
+    return cfg, spec, trials, out
+
+
+def run(args: argparse.Namespace, run_trial: TrialRunner | None = None) -> int:
+    from bt_grasp.stability import load_model
+
+    cfg, spec, trials, out = prepare(args)
+    model = load_model(args.model or cfg.stability.model_path)
+    if args.evaluate_gate:
+        from bt_grasp.stability import StabilityModel
+
+        StabilityModel.load(args.evaluate_gate)  # refuse a bad model before hours of trials
+    out.mkdir(parents=True, exist_ok=True)
+
+    def progress(line: str) -> None:
+        print(line, file=sys.stderr, flush=True)
+
+    progress(f"experiment: {len(trials)} trials ({', '.join(spec.methods)}; {len(spec.objects)}"
+             f" objects x {len(spec.areas)} areas x {spec.trials_per_area}); gate: {spec.gate};"
+             f" records -> {out / RECORDS_NAME}")
+    progress(f"gate model: {model.describe()}")
+    records_path = out / RECORDS_NAME
+    with RecordWriter(records_path) as writer:
+        if run_trial is not None:
+            outcomes = run_trials(trials, run_trial, writer, progress)
+        else:
+            with SimTrialRunner(cfg, model, args.seed) as sim_runner:
+                outcomes = run_trials(trials, sim_runner, writer, progress)
+    from bt_grasp.records import read_records
+
+    records = read_records(records_path)
+    summary = write_outputs(out, spec, outcomes, records, args.evaluate_gate,
+                            threshold=load_config(args.config).stability.threshold)
+    for m, s in summary["methods"].items():
+        print(f"{m}: overall {_fmt(s['overall'])} of {s['trials']} trials, excluding IK"
+              f" {_fmt(s['excluding_ik'])} of {s['trials_excluding_ik']}")
+    print(f"summary: {out / SUMMARY_NAME}")
+    print(f"report: {out / REPORT_NAME}")
+    return 0
+
+
+def _fmt(r: float | None) -> str:
+    return "n/a" if r is None or (isinstance(r, float) and math.isnan(r)) else f"{100 * r:.1f}%"
