@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import json
 import math
 import shlex
@@ -70,22 +71,28 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="try every grasp (threshold 0; the probability is still recorded)")
     p.add_argument("--evaluate-gate", default=None, metavar="MODEL",
                    help="count what a gate with MODEL would have done to this run's attempts")
+    p.add_argument("--jobs", type=int, default=1, metavar="N",
+                   help="worker processes, each with its own simulated cell (default 1)")
     p.set_defaults(func=run)
 
 
 # --------------------------------------------------------------------------- the loop
 def run_trials(trials: Sequence[Trial], run_trial: TrialRunner, writer: RecordWriter,
-               progress: Callable[[str], None] | None = None) -> list[TrialOutcome]:
-    """Run every trial in order, append its records as they come, judge it, report progress."""
+               progress: Callable[[str], None] | None = None, jobs: int = 1,
+               make_runner: Callable[[], Any] | None = None) -> list[TrialOutcome]:
+    """Run every trial, append its records in trial order, judge it, report progress.
+
+    With ``jobs > 1`` the trials run in that many worker processes, each with its own cell
+    made by ``make_runner`` (a picklable factory returning a context manager that is a
+    TrialRunner); results still arrive, and are written, in trial order.
+    """
     outcomes: list[TrialOutcome] = []
     wins: dict[str, list[int]] = {}
     width = len(str(len(trials)))
-    for t in trials:
-        start = time.monotonic()
-        records = list(run_trial(t))
+    for t, records, duration in _results(trials, run_trial, jobs, make_runner):
         for r in records:
             writer.append(r)
-        o = judge_trial(t, records, duration_s=time.monotonic() - start)
+        o = judge_trial(t, records, duration_s=duration)
         outcomes.append(o)
         w = wins.setdefault(t.method, [0, 0])
         w[0] += o.success
@@ -96,6 +103,41 @@ def run_trials(trials: Sequence[Trial], run_trial: TrialRunner, writer: RecordWr
                      f" #{t.repeat + 1}: {what}, {o.attempts} attempt(s), {o.duration_s:.1f} s"
                      f" | {t.method} {w[0]}/{w[1]}")
     return outcomes
+
+
+def _timed(run_trial: TrialRunner, t: Trial) -> tuple[Trial, list[AttemptRecord], float]:
+    start = time.monotonic()
+    records = list(run_trial(t))
+    return t, records, time.monotonic() - start
+
+
+_WORKER: dict[str, Any] = {}
+
+
+def _worker_init(make_runner: Callable[[], Any]) -> None:
+    import atexit
+
+    runner = make_runner()
+    _WORKER["runner"] = runner.__enter__()
+    atexit.register(runner.__exit__, None, None, None)
+
+
+def _worker_run(t: Trial) -> tuple[Trial, list[AttemptRecord], float]:
+    return _timed(_WORKER["runner"], t)
+
+
+def _results(trials, run_trial, jobs, make_runner):
+    if jobs <= 1 or make_runner is None:
+        for t in trials:
+            yield _timed(run_trial, t)
+        return
+    import multiprocessing
+
+    # "spawn": each worker builds its own simulator from scratch (no MuJoCo or OpenGL state
+    # inherited through fork).
+    ctx = multiprocessing.get_context("spawn")
+    with ctx.Pool(jobs, initializer=_worker_init, initargs=(make_runner,)) as pool:
+        yield from pool.imap(_worker_run, trials)
 
 
 def label_records(records: Sequence[AttemptRecord], trial: Trial) -> list[AttemptRecord]:
@@ -246,6 +288,8 @@ def prepare(args: argparse.Namespace) -> tuple[CellConfig, RunSpec, tuple[Trial,
     objects = parse_objects(args.objects)
     areas = parse_areas(args.areas)
     trials = plan_trials(methods, objects, areas, args.trials_per_area, args.seed)
+    if args.jobs < 1:
+        raise InputError(f"--jobs: must be >= 1, got {args.jobs}")
     out = Path(args.out)
     if (out / RECORDS_NAME).exists():
         raise InputError(f"--out {out}: {RECORDS_NAME} already there (records are never"
@@ -282,6 +326,10 @@ def run(args: argparse.Namespace, run_trial: TrialRunner | None = None) -> int:
     with RecordWriter(records_path) as writer:
         if run_trial is not None:
             outcomes = run_trials(trials, run_trial, writer, progress)
+        elif args.jobs > 1:
+            factory = functools.partial(SimTrialRunner, cfg, model, args.seed)
+            outcomes = run_trials(trials, None, writer, progress, jobs=args.jobs,
+                                  make_runner=factory)
         else:
             with SimTrialRunner(cfg, model, args.seed) as sim_runner:
                 outcomes = run_trials(trials, sim_runner, writer, progress)
