@@ -95,3 +95,13 @@ def test_train_refuses_missing_file_and_bad_output(records_csv, tmp_path, capsys
     assert "no such records file" in capsys.readouterr().err
     assert cli.main(["train", str(records_csv), "--out", str(tmp_path / "no" / "m.btgs")]) == 2
     assert "no such directory" in capsys.readouterr().err
+
+
+def test_train_joins_several_records_files(records_csv, tmp_path, capsys):
+    second = tmp_path / "more.csv"
+    with RecordWriter(second) as w:
+        w.extend(synthetic_prior_records(40, seed=9))
+    out_model = tmp_path / "m.btgs"
+    assert cli.main(["train", str(records_csv), str(second), "--out", str(out_model)]) == 0
+    assert "200 usable attempts" in capsys.readouterr().out
+    assert StabilityModel.load(out_model).info["n_records"] == 200

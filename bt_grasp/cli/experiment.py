@@ -154,35 +154,38 @@ def label_records(records: Sequence[AttemptRecord], trial: Trial) -> list[Attemp
 
 
 class SimTrialRunner:
-    """One trial = clear the belt, spawn the object, one pick by the tree (run_session)."""
+    """One trial = a fresh simulated cell seeded by the trial, the object spawned in its
+    area, one pick by the tree (run_session).
+
+    A fresh cell per trial (building one takes milliseconds once the first is compiled)
+    makes every trial depend on its own seed only: the arm starts at home, the fault
+    injector's stream starts anew, and ``--jobs`` does not change any result.
+    """
 
     def __init__(self, cfg: CellConfig, model: Any, seed: int) -> None:
         self.cfg = cfg
         self.model = model
         self.seed = seed
-        self.sim = None
 
     def __enter__(self) -> "SimTrialRunner":
-        from bt_grasp.drivers.sim.cell import SimCell
-
-        self.sim = SimCell(self.cfg, seed=self.seed)
-        self.sim.connect()
         return self
 
     def __exit__(self, *exc: object) -> None:
-        if self.sim is not None:
-            self.sim.disconnect()
-            self.sim = None
+        pass
 
     def __call__(self, trial: Trial) -> list[AttemptRecord]:
+        from bt_grasp.drivers.sim.cell import SimCell
         from bt_grasp.trees.runner import run_session
 
-        assert self.sim is not None, "SimTrialRunner used outside its with-block"
-        self.sim.clear_objects()
-        self.sim.spawn([(trial.object, trial.area)], seed=trial.seed)
-        records: list[AttemptRecord] = []
-        run_session(self.sim.as_cell(), self.cfg, picks=1, method=trial.method, model=self.model,
-                    seed=trial.seed, on_attempt=records.append)
+        sim = SimCell(self.cfg, seed=trial.seed)
+        sim.connect()
+        try:
+            sim.spawn([(trial.object, trial.area)], seed=trial.seed)
+            records: list[AttemptRecord] = []
+            run_session(sim.as_cell(), self.cfg, picks=1, method=trial.method, model=self.model,
+                        seed=trial.seed, on_attempt=records.append)
+        finally:
+            sim.disconnect()
         return label_records(records, trial)
 
 

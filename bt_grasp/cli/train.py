@@ -1,4 +1,5 @@
-"""``bt-grasp train RECORDS.csv [--out MODEL] [--seed S]``: fit the grasp-stability model.
+"""``bt-grasp train RECORDS.csv [RECORDS.csv ...] [--out MODEL] [--seed S]``: fit the
+grasp-stability model (several records files are read in order as one set).
 
 The thesis's procedure (4.4.2): seeded 70/30 split, GridSearchCV over the [stability] grid,
 refit with the best parameters, metrics of the success class on the held-out 30%. Writes the
@@ -23,7 +24,8 @@ TREE_FIGURE_DPI = 150
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("train", help="train the grasp-stability decision tree on outcome records",
                        description=__doc__.split("\n\n")[0])
-    p.add_argument("records", metavar="RECORDS.csv", help="outcome records (bt-grasp run/experiment)")
+    p.add_argument("records", metavar="RECORDS.csv", nargs="+",
+                   help="outcome records (bt-grasp run/experiment); several are joined in order")
     p.add_argument("--out", metavar="MODEL", default=None,
                    help=f"model file to write (default: {DEFAULT_MODEL_NAME} beside RECORDS.csv)")
     p.add_argument("--seed", type=int, default=0, help="seed of the split, folds and tree (default 0)")
@@ -66,15 +68,15 @@ def run(args: argparse.Namespace) -> int:
     from bt_grasp.stability import model_from_records
 
     cfg = load_config(args.config).stability
-    records_path = Path(args.records)
-    records = read_records(records_path)
-    out = Path(args.out) if args.out else records_path.with_name(DEFAULT_MODEL_NAME)
+    paths = [Path(p) for p in args.records]
+    records = [r for p in paths for r in read_records(p)]
+    out = Path(args.out) if args.out else paths[0].with_name(DEFAULT_MODEL_NAME)
     if out.suffix == ".png":
         raise InputError(f"--out {out}: the model file cannot be a .png (the tree picture goes there)")
     if not out.parent.is_dir():
         raise InputError(f"--out {out}: no such directory {out.parent}")
     cells = sorted({r.cell for r in records})
-    source = f"{records_path.name} ({', '.join(cells) or 'no cell'})"
+    source = f"{' + '.join(p.name for p in paths)} ({', '.join(cells) or 'no cell'})"
     result = model_from_records(records, cfg, seed=args.seed, source=source)
     n_grid = len(cfg.max_depth) * len(cfg.min_samples_split) * len(cfg.min_samples_leaf)
     m = result.metrics
