@@ -73,14 +73,26 @@ class GraspConfig:
     min_width_px: float = 10.0
     max_width_px: float = 100.0  # the fingers' maximum opening in pixels
     tangent_offset: int = 5  # theta_i from the points 5 before and 5 after
+    # The author's code rounded each tangent angle to 0.01 rad before converting it to
+    # degrees: every angle of ball_slopes.csv is a multiple of 0.01 rad. Off: exact angles.
+    round_tangent: bool = True
+    tangent_decimals: int = 2  # decimals of the angle in radians when round_tangent
     weights_single: tuple[float, float, float] = (0.5, 0.3, 0.2)  # slope, centre, width
     weights_double: tuple[float, float, float] = (0.4, 0.4, 0.2)
     # Beyond the thesis: physical feasibility of each contact.
     friction_cone_deg: float = 30.0
-    pad_length_px: float = 35.0  # finger pad extent along the contact (41 mm at ~1.185 mm/px)
+    # Finger pad extent across the closing line: the pad is 4.1 cm x 3.05 cm; its 4.1 cm side
+    # runs down the finger (vertical, unseen from above), so 30.5 mm = 26 px at ~1.185 mm/px.
+    pad_length_px: float = 26.0
     pad_depth_px: float = 10.0  # room the finger needs beyond its contact, along the closing line
-    pad_clearance_px: float = 2.0  # gap between the contact and the start of the free-room check
+    # Gap between the pad's first touch and the start of the free-room box. It absorbs the
+    # curvature of a hole's wall: a 26 px flat pad sits 3.6 px off a 25 px-radius hole's wall.
+    pad_clearance_px: float = 4.0
     top_k: int = 5  # next-best grasps kept for the recoveries
+    # Two candidates are the same grasp unless their midpoints are more than
+    # distinct_center_px apart or their closing lines differ by more than distinct_angle_deg.
+    distinct_center_px: float = 5.0
+    distinct_angle_deg: float = 10.0
 
     def __post_init__(self) -> None:
         _require(1 <= self.rotations <= 3600, "rotations", "must be in [1, 3600]")
@@ -97,6 +109,9 @@ class GraspConfig:
         _require(self.pad_depth_px >= 0, "pad_depth_px", "must be >= 0")
         _require(self.pad_clearance_px >= 0, "pad_clearance_px", "must be >= 0")
         _require(self.top_k >= 1, "top_k", "must be >= 1")
+        _require(0 <= self.tangent_decimals <= 12, "tangent_decimals", "must be in [0, 12]")
+        _require(self.distinct_center_px >= 0, "distinct_center_px", "must be >= 0")
+        _require(0.0 <= self.distinct_angle_deg <= 90.0, "distinct_angle_deg", "must be in [0, 90]")
 
 
 # --------------------------------------------------------------------------- calibration
@@ -221,7 +236,7 @@ class KinematicsConfig:
     lift_height_m: float = 0.15
     belt_height_m: float = 0.0  # belt plane z in the base frame
     # Largest joint change of one DLS step: far from the target the linearisation misleads.
-    max_step_rad: float = 1.0  # L2 norm of the step
+    max_step_rad: float = 1.5  # L2 norm of the step
     # A DLS run stops (fails) after stall_iterations without its error dropping by the
     # fraction stall_improvement: it is pinned at a limit or stuck, the next seed does better.
     stall_iterations: int = 8

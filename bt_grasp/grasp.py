@@ -1,0 +1,485 @@
+"""The optimal two-finger grasp (thesis 4.3), vectorised, plus a physical feasibility filter.
+
+**The thesis's search** (METHOD.md "Optimal grasp"), for each rotation angle
+``np.linspace(0, 180, rotations + 1)[:-1]``: rotate the contour about its centre, take the
+points of every integer row, skip a row with more than ``max_points_per_row`` points (a flat
+side), score every pair of the row whose distance d is in ``[min_width_px, max_width_px]``:
+
+* slope term: tangent angle theta_i from the contour's index neighbours +-``tangent_offset``
+  (wrapping around the closed contour); delta = (theta_2 - theta_1) mod 360;
+  ``slope = 1 - |delta - 180| / 180`` (the directed form the appendix tables are computed with);
+* centre term: ``1 - |midpoint - c| / max_i |p_i - c|``, c the mean of the outer contour;
+* width term: ``1 - d / max_width_px``;
+* ``score = w1 slope + w2 centre + w3 width``, weights per kind (single / double).
+
+For a ``"double"`` object each pair takes one point on the outer contour and one on a hole.
+The best pair over all rows and rotations wins; ties go to the first found in the order
+rotation, row (ascending), then the row's points by rotated u.
+
+Decisions the thesis leaves open, fixed here (and in :mod:`bt_grasp.grasp_literal`, the
+loop-by-loop reference, which must agree exactly):
+
+* **Rows.** A contour point p is rotated to ``q = c + R(theta) (p - c)`` (theta in degrees,
+  R the usual counter-clockwise matrix in (u, v)); its row is ``floor(q_v + 0.5)`` (nearest
+  integer, halves up). Within a row the points are ordered by q_u: p1 is the one with the
+  smaller rotated u, as in the appendix tables (x1 < x2).
+* **Row filter.** The > ``max_points_per_row`` test counts each contour's points on the row
+  separately: a flat stretch of a hole does not hide the outer contour's points on that row.
+  For a single-contour object this is exactly the thesis's filter.
+* **Geometry from the original pixels.** The rotation only decides which points share a row.
+  d, the midpoint and the tangents are taken on the original (unrotated) contour pixels, so a
+  pair's score does not depend on the rotation that found it and the returned contacts are
+  exact contour pixels ("rotated back" without rounding error).
+* **Tangent convention.** theta_i = atan2(v[i+k] - v[i-k], u[i-k] - u[i+k]) on OpenCV's contour
+  order, wrapped into [0, 2 pi), rounded to ``tangent_decimals`` decimals *in radians* and then
+  shown in degrees, when ``round_tangent`` is set (the default). This is what reproduces every
+  angle of ``ball_slopes.csv`` (11.4591559 deg is exactly 0.20 rad; OpenCV traverses an outer
+  contour the other way round from the author's code, hence u[i-k] - u[i+k]). The slope term
+  depends only on the difference of two angles, so the convention itself changes no score;
+  the rounding does, by less than 0.6 degrees.
+
+**Feasibility, beyond the thesis.** A pair is returned only if:
+
+1. at each contact, the outward surface normal (away from the material: out of the outer
+   contour, into a hole) makes an angle of at most ``friction_cone_deg`` with the direction
+   from the other contact to this one, i.e. the finger pushes into the surface within the
+   friction cone. The normal is the tangent's perpendicular, from the same +-k neighbours.
+2. each finger pad has free room beyond its contact: no occupancy pixel (this object's or a
+   neighbour's) in the ``pad_length_px`` x ``pad_depth_px`` rectangle that starts
+   ``pad_clearance_px`` beyond the contact, outward along the closing line, centred on it.
+   For an O-shape's inner contact that room is inside the hole. Pixels outside the frame count
+   as free (nothing can be seen there).
+
+``candidates`` are the best feasible pairs, best first, each *distinct* from every better one:
+its midpoint is more than ``distinct_center_px`` away, or its closing line's direction (mod
+180 degrees) differs by more than ``distinct_angle_deg`` (the same pair a pixel over, or found
+again at another rotation, is not a new candidate).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from bt_grasp.config import GraspConfig
+from bt_grasp.errors import PlanningError
+from bt_grasp.perception import DetectedObject
+
+METHOD = "novel"
+RAD_TO_DEG = 180.0 / math.pi
+DEG_TO_RAD = math.pi / 180.0
+_PAD_CHUNK = 32  # candidates whose pads are checked per vectorised batch
+
+
+@dataclass(frozen=True)
+class GraspTerms:
+    slope: float
+    centre: float
+    width: float
+
+
+@dataclass(frozen=True)
+class Grasp:
+    method: str  # "novel" | "baseline"
+    p1_px: tuple[float, float]
+    p2_px: tuple[float, float]
+    center_px: tuple[float, float]
+    width_px: float
+    angle_px_rad: float  # direction of the closing line p1 -> p2 in the image, atan2(dv, du)
+    rotation_deg: float  # the search rotation that produced it
+    score: float
+    terms: GraspTerms
+
+
+@dataclass(frozen=True)
+class GraspPlan:
+    best: Grasp | None
+    candidates: tuple[Grasp, ...]  # best first, distinct, up to cfg.top_k, all feasible
+    reason: str  # "" when best exists; else why none, for a person
+
+
+# --------------------------------------------------------------------------- geometry
+def search_rotations_deg(cfg: GraspConfig) -> np.ndarray:
+    """The thesis's rotations: 0 to 180 degrees in ``rotations`` steps, 180 left out."""
+    return np.linspace(0.0, 180.0, cfg.rotations + 1)[:-1]
+
+
+def _as_points(contour: np.ndarray, what: str) -> np.ndarray:
+    pts = np.asarray(contour)
+    if pts.ndim == 3 and pts.shape[1] == 1:
+        pts = pts[:, 0, :]
+    if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < 3:
+        raise PlanningError(f"{what}: expected an (N, 2) contour with N >= 3, got shape {pts.shape}")
+    return pts.astype(np.float64)
+
+
+def tangent_angles_deg(contour: np.ndarray, cfg: GraspConfig) -> np.ndarray:
+    """theta_i in degrees, [0, 360), from the neighbours +-tangent_offset (see the module doc)."""
+    p = _as_points(contour, "contour")
+    k = cfg.tangent_offset
+    ahead, behind = np.roll(p, -k, axis=0), np.roll(p, k, axis=0)
+    theta = np.arctan2(ahead[:, 1] - behind[:, 1], behind[:, 0] - ahead[:, 0]) % (2.0 * math.pi)
+    if cfg.round_tangent:
+        scale = 10.0 ** cfg.tangent_decimals
+        theta = np.rint(theta * scale) / scale
+    return theta * RAD_TO_DEG
+
+
+def outward_normals(contour: np.ndarray, is_hole: bool, cfg: GraspConfig) -> np.ndarray:
+    """Unit normals pointing away from the material (out of an outer contour, into a hole)."""
+    p = _as_points(contour, "contour")
+    k = cfg.tangent_offset
+    t = np.roll(p, -k, axis=0) - np.roll(p, k, axis=0)
+    # Shoelace area in (u, v): positive means the interior lies to the left of the travel
+    # direction (in these axes), so (tv, -tu), its right, points out of the polygon.
+    u, v = p[:, 0], p[:, 1]
+    area2 = float(np.dot(u, np.roll(v, -1)) - np.dot(np.roll(u, -1), v))
+    side = 1.0 if area2 > 0 else -1.0
+    if is_hole:
+        side = -side
+    n = side * np.stack([t[:, 1], -t[:, 0]], axis=1)
+    norm = np.sqrt(n[:, 0] * n[:, 0] + n[:, 1] * n[:, 1])
+    norm[norm == 0] = 1.0  # a degenerate (zero) tangent gets a zero normal: never feasible
+    return n / norm[:, None]
+
+
+def slope_score(theta1_deg, theta2_deg):
+    """The directed slope term: 1 at delta = 180 degrees (facing parallel sides), 0 at 0/360."""
+    delta = (theta2_deg - theta1_deg) % 360.0
+    return 1.0 - np.abs(delta - 180.0) / 180.0
+
+
+def centre_score(mid_u, mid_v, centre: tuple[float, float], max_dist_px: float):
+    du, dv = mid_u - centre[0], mid_v - centre[1]
+    return 1.0 - np.sqrt(du * du + dv * dv) / max_dist_px
+
+
+def width_score(d_px, max_width_px: float):
+    return 1.0 - d_px / max_width_px
+
+
+def object_weights(obj: DetectedObject, cfg: GraspConfig) -> tuple[float, float, float]:
+    return cfg.weights_double if obj.kind == "double" else cfg.weights_single
+
+
+def contour_centre(outer_px: np.ndarray) -> tuple[tuple[float, float], float]:
+    """Mean of the outer contour points and the largest point distance from it."""
+    p = _as_points(outer_px, "outer contour")
+    c = p.mean(axis=0)
+    du, dv = p[:, 0] - c[0], p[:, 1] - c[1]
+    r = float(np.max(np.sqrt(du * du + dv * dv)))
+    return (float(c[0]), float(c[1])), r
+
+
+def pair_terms(p1: tuple[float, float], p2: tuple[float, float], theta1_deg: float,
+               theta2_deg: float, centre: tuple[float, float], max_dist_px: float,
+               cfg: GraspConfig) -> GraspTerms:
+    """The three thesis terms of one pair (for reports, the baseline, the reference tests)."""
+    du, dv = p2[0] - p1[0], p2[1] - p1[1]
+    d = math.sqrt(du * du + dv * dv)
+    mid = ((p1[0] + p2[0]) / 2.0, (p1[1] + p2[1]) / 2.0)
+    return GraspTerms(slope=float(slope_score(theta1_deg, theta2_deg)),
+                      centre=float(centre_score(mid[0], mid[1], centre, max_dist_px)),
+                      width=float(width_score(d, cfg.max_width_px)))
+
+
+# --------------------------------------------------------------------------- the search
+@dataclass(frozen=True)
+class PairTable:
+    """Every scored pair of the thesis's search, in search order (rotation, row, position).
+
+    ``i``/``j`` index ``points`` (all contours stacked, outer first); ``i`` is p1.
+    """
+
+    points: np.ndarray  # (M, 2) float64, original pixels
+    label: np.ndarray  # (M,) contour number: 0 outer, 1.. holes
+    theta_deg: np.ndarray  # (M,)
+    normals: np.ndarray  # (M, 2) outward unit normals
+    i: np.ndarray
+    j: np.ndarray
+    rotation_deg: np.ndarray
+    d_px: np.ndarray
+    slope: np.ndarray
+    centre: np.ndarray
+    width: np.ndarray
+    score: np.ndarray
+    rows_total: int  # (rotation, row) groups seen
+    rows_skipped: int  # groups where some contour had more than max_points_per_row points
+
+
+def _stack_contours(obj: DetectedObject, cfg: GraspConfig):
+    contours = [_as_points(obj.outer_px, f"object {obj.id} outer contour")]
+    contours += [_as_points(h, f"object {obj.id} hole {k}") for k, h in enumerate(obj.holes_px)]
+    points = np.concatenate(contours)
+    label = np.concatenate([np.full(len(c), k, np.int64) for k, c in enumerate(contours)])
+    theta = np.concatenate([tangent_angles_deg(c, cfg) for c in contours])
+    normals = np.concatenate([outward_normals(c, k > 0, cfg) for k, c in enumerate(contours)])
+    return points, label, theta, normals, len(contours)
+
+
+def search_pairs(obj: DetectedObject, cfg: GraspConfig) -> PairTable:
+    """The thesis's search, all rotations at once (no Python loop over rotations or rows)."""
+    points, label, theta, normals, n_contours = _stack_contours(obj, cfg)
+    double = obj.kind == "double" and n_contours > 1
+    centre, rmax = contour_centre(obj.outer_px)
+    cu, cv = centre
+    rot = search_rotations_deg(cfg)
+    ct = np.array([math.cos(a * DEG_TO_RAD) for a in rot])
+    st = np.array([math.sin(a * DEG_TO_RAD) for a in rot])
+    du, dv = points[:, 0] - cu, points[:, 1] - cv
+    # Same operation order as the literal loop, so both bin every point into the same row.
+    qu = cu + ct[:, None] * du - st[:, None] * dv  # (R, M)
+    qv = cv + st[:, None] * du + ct[:, None] * dv
+    row = np.floor(qv + 0.5).astype(np.int64)
+    n_rot, m = row.shape
+    row_lo = int(row.min())
+    height = int(row.max()) - row_lo + 1
+    rot_idx = np.repeat(np.arange(n_rot), m)
+    pt_idx = np.tile(np.arange(m), n_rot)
+    rowf = row.ravel() - row_lo
+    group = rot_idx * height + rowf  # (rotation, row)
+    # Row filter, per contour: count each (rotation, row, contour).
+    sub = group * n_contours + label[pt_idx]
+    counts = np.bincount(sub, minlength=n_rot * height * n_contours)
+    keep = counts[sub] <= cfg.max_points_per_row
+    rows_total = int(np.count_nonzero(np.bincount(group, minlength=n_rot * height)))
+    skipped_groups = np.unique(group[~keep])
+    rows_skipped = int(len(skipped_groups))
+    g = group[keep]
+    pidx = pt_idx[keep]
+    ridx = rot_idx[keep]
+    qu_k = qu.ravel()[keep]
+    # Order by (rotation, row) then rotated u; lexsort is stable, so ties keep point order.
+    order = np.lexsort((qu_k, g))
+    g, pidx, ridx = g[order], pidx[order], ridx[order]
+    n = len(g)
+    if n:
+        sizes = np.bincount(g)
+        max_group = int(sizes.max())
+    else:
+        max_group = 0
+    ai, bi = [], []
+    for k in range(1, max_group):  # offsets within a row: at most the row's point count
+        a = np.arange(n - k)
+        same = g[a] == g[a + k]
+        ai.append(a[same])
+        bi.append(a[same] + k)
+    a = np.concatenate(ai) if ai else np.zeros(0, np.int64)
+    b = np.concatenate(bi) if bi else np.zeros(0, np.int64)
+    i, j = pidx[a], pidx[b]
+    if double:
+        ok = (label[i] == 0) != (label[j] == 0)
+    else:
+        ok = (label[i] == 0) & (label[j] == 0)
+    a, b, i, j = a[ok], b[ok], i[ok], j[ok]
+    p1, p2 = points[i], points[j]
+    eu, ev = p2[:, 0] - p1[:, 0], p2[:, 1] - p1[:, 1]
+    d = np.sqrt(eu * eu + ev * ev)
+    ok = (d >= cfg.min_width_px) & (d <= cfg.max_width_px)
+    a, b, i, j, d = a[ok], b[ok], i[ok], j[ok], d[ok]
+    # Search order: sorted position of p1, then of p2 (a < b always).
+    order = np.lexsort((b, a))
+    a, i, j, d = a[order], i[order], j[order], d[order]
+    p1, p2 = points[i], points[j]
+    w1, w2, w3 = object_weights(obj, cfg)
+    s = slope_score(theta[i], theta[j])
+    c = centre_score((p1[:, 0] + p2[:, 0]) / 2.0, (p1[:, 1] + p2[:, 1]) / 2.0, centre, rmax)
+    w = width_score(d, cfg.max_width_px)
+    score = w1 * s + w2 * c + w3 * w
+    return PairTable(points=points, label=label, theta_deg=theta, normals=normals, i=i, j=j,
+                     rotation_deg=rot[ridx[a]], d_px=d, slope=s, centre=c, width=w, score=score,
+                     rows_total=rows_total, rows_skipped=rows_skipped)
+
+
+def thesis_best_index(table: PairTable) -> int | None:
+    """Index of the thesis's best pair: highest score, the first found on ties."""
+    if len(table.score) == 0:
+        return None
+    return int(np.argmax(table.score))  # argmax returns the first maximum: search order
+
+
+# --------------------------------------------------------------------------- feasibility
+def friction_ok(table: PairTable, cfg: GraspConfig) -> np.ndarray:
+    """Condition 1 for every pair: both outward normals within the cone of the closing line."""
+    p1, p2 = table.points[table.i], table.points[table.j]
+    e = (p2 - p1) / table.d_px[:, None]
+    n1, n2 = table.normals[table.i], table.normals[table.j]
+    cos_min = math.cos(cfg.friction_cone_deg * DEG_TO_RAD)
+    # At p1 the material must face -e (the finger comes from beyond p1 towards p2), at p2 +e.
+    c1 = -(n1[:, 0] * e[:, 0] + n1[:, 1] * e[:, 1])
+    c2 = n2[:, 0] * e[:, 0] + n2[:, 1] * e[:, 1]
+    return (c1 >= cos_min) & (c2 >= cos_min)
+
+
+def _pad_offsets(cfg: GraspConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Sample offsets (along the closing line from the box's start, across it) of one pad box."""
+    n_depth = int(math.ceil(cfg.pad_depth_px)) + 1
+    n_len = int(math.ceil(cfg.pad_length_px)) + 1
+    depth = np.linspace(0.0, cfg.pad_depth_px, n_depth)
+    across = np.linspace(-cfg.pad_length_px / 2.0, cfg.pad_length_px / 2.0, n_len)
+    dd, aa = np.meshgrid(depth, across, indexing="ij")
+    return dd.ravel(), aa.ravel()
+
+
+def pad_start_px(cos_tilt: np.ndarray, cfg: GraspConfig) -> np.ndarray:
+    """Where each pad's free-room box starts, beyond its contact along the closing line.
+
+    ``pad_clearance_px`` beyond the point where the closing pad first touches the contact's
+    tangent line: a flat pad meeting a surface tilted by ``tilt`` (at most the friction cone)
+    touches it with its edge, ``pad_length_px / 2 * tan(tilt)`` before the contact. Without
+    this a flat side seen 10 degrees off a search direction would block its own pad.
+    """
+    c = np.clip(cos_tilt, 1e-9, 1.0)
+    tan_tilt = np.sqrt(np.maximum(1.0 - c * c, 0.0)) / c
+    return cfg.pad_clearance_px + cfg.pad_length_px / 2.0 * tan_tilt
+
+
+def pads_free(contacts: np.ndarray, outward: np.ndarray, start_px: np.ndarray,
+              occupancy: np.ndarray, cfg: GraspConfig) -> np.ndarray:
+    """Condition 2 for K contacts (K, 2), outward unit directions (K, 2) and box starts (K,)."""
+    dd, aa = _pad_offsets(cfg)
+    depth = start_px[:, None] + dd[None, :]  # (K, S)
+    lat = np.stack([-outward[:, 1], outward[:, 0]], axis=1)  # across the closing line
+    su = contacts[:, 0:1] + outward[:, 0:1] * depth + lat[:, 0:1] * aa
+    sv = contacts[:, 1:2] + outward[:, 1:2] * depth + lat[:, 1:2] * aa
+    iu = np.floor(su + 0.5).astype(np.int64)
+    iv = np.floor(sv + 0.5).astype(np.int64)
+    h, w = occupancy.shape
+    inside = (iu >= 0) & (iu < w) & (iv >= 0) & (iv < h)
+    hit = np.zeros(iu.shape, bool)
+    hit[inside] = occupancy[iv[inside], iu[inside]] > 0
+    return ~hit.any(axis=1)
+
+
+def contact_cosines(table: PairTable) -> tuple[np.ndarray, np.ndarray]:
+    """cos of the angle between each contact's outward normal and its outward closing direction.
+
+    At p1 the finger comes from beyond p1 towards p2, so the material must face -e there;
+    at p2 it must face +e (e the unit vector p1 -> p2).
+    """
+    p1, p2 = table.points[table.i], table.points[table.j]
+    e = (p2 - p1) / table.d_px[:, None]
+    n1, n2 = table.normals[table.i], table.normals[table.j]
+    c1 = -(n1[:, 0] * e[:, 0] + n1[:, 1] * e[:, 1])
+    c2 = n2[:, 0] * e[:, 0] + n2[:, 1] * e[:, 1]
+    return c1, c2
+
+
+def friction_ok(table: PairTable, cfg: GraspConfig) -> np.ndarray:
+    """Condition 1 for every pair: both outward normals within the cone of the closing line."""
+    c1, c2 = contact_cosines(table)
+    cos_min = math.cos(cfg.friction_cone_deg * DEG_TO_RAD)
+    return (c1 >= cos_min) & (c2 >= cos_min)
+
+
+def pair_pads_free(table: PairTable, idx: np.ndarray, cos1: np.ndarray, cos2: np.ndarray,
+                   occupancy: np.ndarray, cfg: GraspConfig) -> np.ndarray:
+    """Condition 2 for the pairs ``idx`` of the table (cos1/cos2 from contact_cosines)."""
+    p1, p2 = table.points[table.i[idx]], table.points[table.j[idx]]
+    e = (p2 - p1) / table.d_px[idx][:, None]
+    ok1 = pads_free(p1, -e, pad_start_px(cos1[idx], cfg), occupancy, cfg)
+    ok2 = pads_free(p2, e, pad_start_px(cos2[idx], cfg), occupancy, cfg)
+    return ok1 & ok2
+
+
+def _make_grasp(table: PairTable, k: int) -> Grasp:
+    p1 = table.points[table.i[k]]
+    p2 = table.points[table.j[k]]
+    return Grasp(method=METHOD,
+                 p1_px=(float(p1[0]), float(p1[1])), p2_px=(float(p2[0]), float(p2[1])),
+                 center_px=(float((p1[0] + p2[0]) / 2.0), float((p1[1] + p2[1]) / 2.0)),
+                 width_px=float(table.d_px[k]),
+                 angle_px_rad=float(math.atan2(p2[1] - p1[1], p2[0] - p1[0])),
+                 rotation_deg=float(table.rotation_deg[k]), score=float(table.score[k]),
+                 terms=GraspTerms(slope=float(table.slope[k]), centre=float(table.centre[k]),
+                                  width=float(table.width[k])))
+
+
+def is_distinct(a: Grasp, b: Grasp, cfg: GraspConfig) -> bool:
+    """Two grasps differ if their midpoints or their closing directions (mod pi) differ."""
+    return bool(_distinct(np.array(a.center_px), a.angle_px_rad, np.array([b.center_px]),
+                          np.array([b.angle_px_rad]), cfg)[0])
+
+
+def _distinct(mid: np.ndarray, angle: np.ndarray | float, other_mid: np.ndarray,
+              other_angle: np.ndarray, cfg: GraspConfig) -> np.ndarray:
+    """Pairwise "is a different grasp" of (mid, angle) against each of the others."""
+    dmid = np.sqrt(((np.asarray(mid)[..., None, :] - other_mid) ** 2).sum(axis=-1))
+    dang = np.abs(np.asarray(angle)[..., None] - other_angle) % math.pi
+    dang = np.minimum(dang, math.pi - dang)
+    return (dmid > cfg.distinct_center_px) | (dang > cfg.distinct_angle_deg * DEG_TO_RAD)
+
+
+def _check_occupancy(occupancy: np.ndarray) -> None:
+    if not isinstance(occupancy, np.ndarray) or occupancy.ndim != 2:
+        raise PlanningError("occupancy: expected a 2-D binary image")
+
+
+def ranked_pairs(table: PairTable) -> np.ndarray:
+    """Pair indices best first (ties in search order), one per contour pair.
+
+    The same two contour points found again at another rotation have the same score and are
+    the same grasp: only the first (the earliest rotation) is kept.
+    """
+    n = len(table.score)
+    order = np.lexsort((np.arange(n), -table.score))
+    key = table.i[order] * len(table.points) + table.j[order]
+    _, first = np.unique(key, return_index=True)
+    return order[np.sort(first)]
+
+
+def plan_grasp(obj: DetectedObject, occupancy: np.ndarray, cfg: GraspConfig) -> GraspPlan:
+    """The thesis's best grasp of ``obj`` among the physically feasible pairs, and runners-up.
+
+    Candidates are walked best first; one that is not distinct from an already chosen grasp
+    is passed over before its pads are checked (the costly test), the others are checked in
+    vectorised batches until ``top_k`` are chosen or the pairs run out.
+    """
+    _check_occupancy(occupancy)
+    table = search_pairs(obj, cfg)
+    n_pairs = len(table.score)
+    if n_pairs == 0:
+        return GraspPlan(best=None, candidates=(), reason=(
+            f"no pair of contour points {cfg.min_width_px:g}-{cfg.max_width_px:g} px apart on "
+            f"one row in {cfg.rotations} rotations ({table.rows_skipped} of "
+            f"{table.rows_total} rows skipped as flat sides): the object is too large or too "
+            f"small for the gripper"))
+    cos1, cos2 = contact_cosines(table)
+    cos_min = math.cos(cfg.friction_cone_deg * DEG_TO_RAD)
+    fric = (cos1 >= cos_min) & (cos2 >= cos_min)
+    order = ranked_pairs(table)
+    n_unique = len(order)
+    n_fric = int(np.count_nonzero(~fric[order]))
+    order = order[fric[order]]
+    p1, p2 = table.points[table.i], table.points[table.j]
+    mid = (p1 + p2) / 2.0
+    ang = np.arctan2(p2[:, 1] - p1[:, 1], p2[:, 0] - p1[:, 0])
+    chosen: list[int] = []
+    n_blocked = 0
+    pos = 0
+    while pos < len(order) and len(chosen) < cfg.top_k:
+        batch = order[pos:pos + _PAD_CHUNK]
+        pos += len(batch)
+        if chosen:
+            c = np.array(chosen)
+            batch = batch[_distinct(mid[batch], ang[batch], mid[c], ang[c], cfg).all(axis=1)]
+        if len(batch) == 0:
+            continue
+        free = pair_pads_free(table, batch, cos1, cos2, occupancy, cfg)
+        n_blocked += int(np.count_nonzero(~free))
+        for k in batch[free]:
+            if chosen:
+                c = np.array(chosen)
+                if not _distinct(mid[k], ang[k], mid[c], ang[c], cfg).all():
+                    continue
+            chosen.append(int(k))
+            if len(chosen) == cfg.top_k:
+                break
+    if not chosen:
+        return GraspPlan(best=None, candidates=(), reason=(
+            f"none of {n_unique} scored pairs is feasible: {n_fric} fail the "
+            f"{cfg.friction_cone_deg:g} deg friction cone, the other {n_blocked} have a "
+            f"finger pad blocked by object pixels"))
+    grasps = tuple(_make_grasp(table, k) for k in chosen)
+    return GraspPlan(best=grasps[0], candidates=grasps, reason="")

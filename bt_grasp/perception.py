@@ -1,0 +1,195 @@
+"""Perception (thesis 4.1-4.2): from a top-down mono8 belt frame to the objects on the belt.
+
+Pipeline, every parameter in :class:`~bt_grasp.config.PerceptionConfig`:
+
+1. mask everything outside the region of interest (the belt, ``roi_px``) to black;
+2. Gaussian blur; 3. binary threshold close to zero (the belt is black, objects lighter);
+4. erode, then dilate (an opening against noise);
+5. ``cv2.findContours`` with ``RETR_CCOMP`` (outer boundaries and their holes) and
+   ``CHAIN_APPROX_NONE`` (every boundary pixel: the grasp search takes tangents from index
+   neighbours, so the points must be contiguous); keep contours with >= ``min_contour_points``;
+6. group contours into objects: a hole joins the object whose outer contour contains its
+   centre (the thesis's ``cv2.pointPolygonTest`` rule), so an O-shaped object is one object
+   with two contours;
+7. the target is the object whose centre has the smallest u (leftmost on the belt).
+
+Only the ROI's bounding box, grown by the reach of the blur and the morphology, is processed:
+outside it the masked frame is black and stays black through every step, so the result is the
+same as on the full frame (``tests/test_perception.py`` checks it against
+:func:`bt_grasp.grasp_literal.literal_preprocess`, the full-frame thesis version).
+
+Objects with holes: one hole is the thesis's O-shape (``kind == "double"``). More than one hole
+(a plate with two openings) is kept, all holes listed, and also planned as ``"double"``: each
+pair takes one point on the outer contour and one on any hole, the wall between them being what
+the fingers pinch; a pair with both points on holes would need the two fingers in two holes,
+which the thesis's method does not consider. Holes with fewer than ``min_contour_points`` points
+are noise by the thesis's filter: they are not listed and do not change the kind.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from bt_grasp.config import PerceptionConfig
+from bt_grasp.errors import InputError
+
+OBJECT_VALUE = 255  # occupancy value of object pixels (cv2.threshold's maxval)
+
+
+@dataclass(frozen=True)
+class DetectedObject:
+    """One object: its outer contour, its holes, centre and area, in full-frame pixels."""
+
+    id: int
+    kind: str  # "single" | "double" (at least one kept hole)
+    outer_px: np.ndarray  # (N, 2) int32 (u, v), OpenCV order, closed (last joins first)
+    holes_px: tuple[np.ndarray, ...]  # each (M, 2) int32
+    centroid_px: tuple[float, float]  # mean of the outer contour points (thesis: contour centre)
+    area_px: float  # outer area minus the kept holes' areas (cv2.contourArea)
+
+    @property
+    def contours(self) -> tuple[np.ndarray, ...]:
+        """The outer contour first, then the holes."""
+        return (self.outer_px, *self.holes_px)
+
+
+@dataclass(frozen=True)
+class PerceptionResult:
+    objects: tuple[DetectedObject, ...]  # sorted by centroid u (leftmost first)
+    target_id: int | None  # the leftmost object; None when there is none
+    occupancy: np.ndarray  # full-frame uint8 binary (255 = object) after the opening
+
+    def target(self) -> DetectedObject | None:
+        if self.target_id is None:
+            return None
+        return next(o for o in self.objects if o.id == self.target_id)
+
+
+def check_image(image: np.ndarray) -> None:
+    """Refuse anything that is not a 2-D uint8 (mono8) frame, with one line saying why."""
+    if not isinstance(image, np.ndarray):
+        raise InputError(f"image: expected a numpy array, got {type(image).__name__}")
+    if image.ndim != 2:
+        raise InputError(f"image: expected a 2-D mono8 frame, got shape {image.shape}")
+    if image.dtype != np.uint8:
+        raise InputError(f"image: expected dtype uint8 (mono8), got {image.dtype}")
+    if image.size == 0:
+        raise InputError("image: empty frame")
+
+
+def roi_box(image_shape: tuple[int, int], cfg: PerceptionConfig) -> tuple[int, int, int, int]:
+    """The ROI clipped to the frame as (u0, v0, u1, v1), u1/v1 exclusive."""
+    h, w = image_shape
+    u0, v0, rw, rh = cfg.roi_px
+    box = (max(u0, 0), max(v0, 0), min(u0 + rw, w), min(v0 + rh, h))
+    if box[0] >= box[2] or box[1] >= box[3]:
+        raise InputError(f"perception.roi_px {cfg.roi_px} lies outside the {w} x {h} frame")
+    return box
+
+
+def processing_margin_px(cfg: PerceptionConfig) -> int:
+    """How far outside the ROI the steps can make a pixel non-zero, plus one.
+
+    The blur spreads the ROI's content by its kernel radius; the erosion only shrinks; the
+    dilation grows by its radius per iteration. The erosion must also see the true (black)
+    neighbours of every pixel the blur lit up, hence its reach is added too.
+    """
+    blur = cfg.blur_kernel_px // 2
+    erode = (cfg.erode_kernel_px // 2) * cfg.erode_iterations
+    dilate = (cfg.dilate_kernel_px // 2) * cfg.dilate_iterations
+    return blur + erode + dilate + 1
+
+
+def _process_box(image: np.ndarray, cfg: PerceptionConfig) -> tuple[np.ndarray, int, int]:
+    """Binary image of the ROI's grown bounding box, and the box's origin (u, v)."""
+    check_image(image)
+    h, w = image.shape
+    u0, v0, u1, v1 = roi_box(image.shape, cfg)
+    m = processing_margin_px(cfg)
+    bu0, bv0, bu1, bv1 = max(u0 - m, 0), max(v0 - m, 0), min(u1 + m, w), min(v1 + m, h)
+    work = np.zeros((bv1 - bv0, bu1 - bu0), np.uint8)
+    # Step 1: everything outside the ROI is black (the thesis's black rectangles).
+    work[v0 - bv0:v1 - bv0, u0 - bu0:u1 - bu0] = image[v0:v1, u0:u1]
+    binary = _binarise(work, cfg)
+    return binary, bu0, bv0
+
+
+def _binarise(masked: np.ndarray, cfg: PerceptionConfig) -> np.ndarray:
+    """Steps 2-4 on an already masked image (shared with the full-frame reference)."""
+    k = cfg.blur_kernel_px
+    blurred = cv2.GaussianBlur(masked, (k, k), cfg.blur_sigma_px)
+    _, binary = cv2.threshold(blurred, cfg.threshold, OBJECT_VALUE, cv2.THRESH_BINARY)
+    if cfg.erode_iterations:
+        kernel = np.ones((cfg.erode_kernel_px, cfg.erode_kernel_px), np.uint8)
+        binary = cv2.erode(binary, kernel, iterations=cfg.erode_iterations)
+    if cfg.dilate_iterations:
+        kernel = np.ones((cfg.dilate_kernel_px, cfg.dilate_kernel_px), np.uint8)
+        binary = cv2.dilate(binary, kernel, iterations=cfg.dilate_iterations)
+    return binary
+
+
+def preprocess(image: np.ndarray, cfg: PerceptionConfig) -> np.ndarray:
+    """Steps 1-4: the full-frame binary occupancy image (uint8, 255 = object)."""
+    binary, bu0, bv0 = _process_box(image, cfg)
+    out = np.zeros(image.shape, np.uint8)
+    out[bv0:bv0 + binary.shape[0], bu0:bu0 + binary.shape[1]] = binary
+    return out
+
+
+def group_contours(contours: list[np.ndarray], hierarchy: np.ndarray | None,
+                   cfg: PerceptionConfig) -> tuple[DetectedObject, ...]:
+    """Steps 5-7 on OpenCV's (contours, hierarchy) in full-frame coordinates.
+
+    Outer boundaries (no parent in the two-level ``RETR_CCOMP`` hierarchy) come first, each a
+    new object; then every hole joins the first object whose outer contour contains the hole's
+    centre (``cv2.pointPolygonTest`` >= 0), as the thesis groups contours. A hole's centre
+    practically always lies inside its own parent; for the rare hole whose point mean falls
+    outside (a thin C-shaped hole) the hierarchy's parent is used, so no hole is ever lost.
+    An outer boundary never joins another object: a separate object lying inside a ring's hole
+    is its own object (the thesis's rule, applied to every contour, would merge it).
+    """
+    if hierarchy is None or not contours:
+        return ()
+    parents = hierarchy.reshape(-1, 4)[:, 3]
+    pts = [c.reshape(-1, 2).astype(np.int32) for c in contours]
+    keep = [len(p) >= cfg.min_contour_points for p in pts]
+    outer_idx = [i for i in range(len(pts)) if keep[i] and parents[i] < 0]
+    holes_of: dict[int, list[int]] = {i: [] for i in outer_idx}
+    for i in range(len(pts)):
+        if not keep[i] or parents[i] < 0:
+            continue
+        centre = pts[i].mean(axis=0)
+        home = next((o for o in outer_idx
+                     if cv2.pointPolygonTest(pts[o], (float(centre[0]), float(centre[1])),
+                                             False) >= 0), None)
+        if home is None:
+            home = int(parents[i])
+        if home in holes_of:  # a kept hole of a dropped (too short) outer contour is noise
+            holes_of[home].append(i)
+    made = []
+    for o in outer_idx:
+        outer = pts[o]
+        holes = tuple(pts[i] for i in holes_of[o])
+        area = float(cv2.contourArea(outer)) - sum(float(cv2.contourArea(hh)) for hh in holes)
+        c = outer.mean(axis=0)
+        made.append((float(c[0]), float(c[1]), outer, holes, area))
+    made.sort(key=lambda m: (m[0], m[1]))
+    return tuple(
+        DetectedObject(id=k, kind="double" if holes else "single", outer_px=outer,
+                       holes_px=holes, centroid_px=(cu, cv), area_px=area)
+        for k, (cu, cv, outer, holes, area) in enumerate(made))
+
+
+def detect(image: np.ndarray, cfg: PerceptionConfig) -> PerceptionResult:
+    """The whole perception stage on one mono8 frame."""
+    binary, bu0, bv0 = _process_box(image, cfg)
+    # findContours reads its input only (OpenCV >= 3.2); offset gives full-frame coordinates.
+    contours, hierarchy = cv2.findContours(binary, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_NONE,
+                                           offset=(bu0, bv0))
+    objects = group_contours(list(contours), hierarchy, cfg)
+    occupancy = np.zeros(image.shape, np.uint8)
+    occupancy[bv0:bv0 + binary.shape[0], bu0:bu0 + binary.shape[1]] = binary
+    target = objects[0].id if objects else None  # sorted by centroid u: leftmost first
+    return PerceptionResult(objects=objects, target_id=target, occupancy=occupancy)
