@@ -22,6 +22,11 @@ FINGER_JOINTS = ("panda_finger_joint1", "panda_finger_joint2")
 TCP_FRAME = "panda_hand_tcp"
 # q_ready: the TCP is at (0.3069, 0, 0.4869) m pointing straight down (yaw 0).
 Q_READY = np.array([0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0, np.pi / 2, np.pi / 4])
+# The Panda's published joint-space limits (Franka Control Interface documentation, "Limits
+# for Panda"); the velocity limits are also the URDF's. MotionConfig scales them.
+PANDA_MAX_VELOCITY_RAD_S = np.array([2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61])
+PANDA_MAX_ACCELERATION_RAD_S2 = np.array([15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0])
+PANDA_MAX_JERK_RAD_S3 = np.array([7500.0, 3750.0, 5000.0, 6250.0, 7500.0, 10000.0, 10000.0])
 
 
 class ModelError(BtGraspError):
