@@ -1,0 +1,43 @@
+"""AdvanceConveyor: move the belt to bring a new view of the objects (a recovery)."""
+from __future__ import annotations
+
+from py_trees.common import Status
+
+from bt_grasp.behaviours import keys
+from bt_grasp.behaviours.base import CAUSE_OTHER, CellBehaviour
+from bt_grasp.drivers.protocols import MotionStatus
+
+
+class AdvanceConveyor(CellBehaviour):
+    """Advance the belt by ``tree.conveyor_advance_m`` (FAILURE at once when the cell has none).
+
+    The skipped objects travel with the belt, so their remembered positions move too.
+    """
+
+    READS = (keys.PERCEPTION_SKIPPED,)
+    WRITES = (keys.PERCEPTION_SKIPPED,)
+
+    def initialise(self) -> None:
+        self.started = False
+        if self.cell.conveyor is not None:
+            self.cell.conveyor.advance(self.cfg.tree.conveyor_advance_m)
+            self.started = True
+
+    def update(self) -> Status:
+        if self.cell.conveyor is None:
+            return self.fail_quietly("the cell has no conveyor")
+        status = self.cell.conveyor.poll()
+        if status is MotionStatus.RUNNING:
+            return self.running(f"advancing the belt {self.cfg.tree.conveyor_advance_m:.2f} m")
+        self.started = False
+        if status is MotionStatus.SUCCEEDED:
+            d = self.cfg.tree.conveyor_advance_m
+            moved = tuple((x + d, y) for x, y in self.get(keys.PERCEPTION_SKIPPED, ()))
+            self.set(keys.PERCEPTION_SKIPPED, moved)
+            return self.ok(f"belt advanced {d:.2f} m")
+        return self.fail(CAUSE_OTHER, f"conveyor {status.value}")
+
+    def terminate(self, new_status: Status) -> None:
+        if new_status == Status.INVALID and getattr(self, "started", False):
+            self.cell.conveyor.stop()
+        self.started = False

@@ -1,0 +1,95 @@
+"""OpenGripper, CloseGripper, TactileCheck: the two-finger tactile gripper (thesis 4.5.2)."""
+from __future__ import annotations
+
+import numpy as np
+from py_trees.common import Status
+
+from bt_grasp.behaviours import keys
+from bt_grasp.behaviours.base import CAUSE_GRIPPER, CellBehaviour
+from bt_grasp.drivers.protocols import GripperState, MotionStatus
+
+
+def pads_holding(state: GripperState, threshold_n: float) -> tuple[bool, tuple[float, float]]:
+    """Both pads pressed above the threshold (the thesis's grasp verification), and the forces."""
+    forces = np.asarray(state.pad_forces_n(), dtype=float)
+    pair = (float(forces[0]), float(forces[1]))
+    return bool(np.all(forces > threshold_n)), pair
+
+
+def describe_forces(pair: tuple[float, float], threshold_n: float) -> str:
+    return f"pads {pair[0]:.1f} N, {pair[1]:.1f} N (threshold {threshold_n:.1f} N)"
+
+
+class _GripperMotion(CellBehaviour):
+    """Start a gripper motion in ``initialise``, poll it in ``update``, hold on preemption."""
+
+    verb = "move"
+
+    def start(self) -> None:  # pragma: no cover - every subclass defines it
+        raise NotImplementedError
+
+    def initialise(self) -> None:
+        self.start()
+        self.started = True
+
+    def update(self) -> Status:
+        status = self.cell.gripper.poll()
+        if status is MotionStatus.RUNNING:
+            return self.running(f"{self.verb}ing")
+        self.started = False
+        if status is MotionStatus.SUCCEEDED:
+            return self.ok(f"{self.verb} done at {self.cell.gripper.state().width_m * 1e3:.1f} mm")
+        fault = self.cell.gripper.state().fault
+        return self.fail(CAUSE_GRIPPER, f"{self.verb} failed: {fault or status.value}")
+
+    def terminate(self, new_status: Status) -> None:
+        if new_status == Status.INVALID and getattr(self, "started", False):
+            # Preempted mid-motion: hold where the fingers are (STYLE: the gripper holds).
+            self.cell.gripper.stop()
+        self.started = False
+
+
+class OpenGripper(_GripperMotion):
+    """Open the fingers fully (``gripper.max_opening_m``)."""
+
+    verb = "open"
+
+    def start(self) -> None:
+        self.cell.gripper.open(self.cfg.gripper.max_opening_m)
+
+
+class CloseGripper(_GripperMotion):
+    """Close with ``gripper.close_force_n``; counts the closes of this attempt.
+
+    SUCCESS means the command completed, not that anything is held: TactileCheck decides that
+    (the thesis's failure mode is a close that completes with the fingers short of the object).
+    """
+
+    verb = "close"
+    READS = (keys.GRIPPER_CLOSE_ATTEMPTS,)
+    WRITES = (keys.GRIPPER_CLOSE_ATTEMPTS,)
+
+    def start(self) -> None:
+        self.set(keys.GRIPPER_CLOSE_ATTEMPTS, self.get(keys.GRIPPER_CLOSE_ATTEMPTS, 0) + 1)
+        self.cell.gripper.close(self.cfg.gripper.close_force_n, 0.0)
+
+    def update(self) -> Status:
+        status = super().update()
+        n = self.get(keys.GRIPPER_CLOSE_ATTEMPTS, 0)
+        self.feedback_message = f"{self.feedback_message} (close {n})"
+        return status
+
+
+class TactileCheck(CellBehaviour):
+    """SUCCESS when both pads read above ``gripper.contact_threshold_n`` (instant, one reading)."""
+
+    WRITES = (keys.GRIPPER_CONTACT, keys.GRIPPER_PAD_FORCES)
+
+    def update(self) -> Status:
+        threshold = self.cfg.gripper.contact_threshold_n
+        held, pair = pads_holding(self.cell.gripper.state(), threshold)
+        self.set(keys.GRIPPER_CONTACT, held)
+        self.set(keys.GRIPPER_PAD_FORCES, pair)
+        if held:
+            return self.ok(f"contact: {describe_forces(pair, threshold)}")
+        return self.fail(CAUSE_GRIPPER, f"no contact after closing: {describe_forces(pair, threshold)}")

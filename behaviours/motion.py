@@ -1,0 +1,307 @@
+"""Arm behaviours: PlanApproach (IK + Ruckig), Move and its variants, Lift, Place.
+
+Every arm motion follows one pattern (:class:`_ArmMotion`): ``initialise`` makes the
+trajectory from where the arm really is and starts it, ``update`` polls, ``terminate(INVALID)``
+stops the arm. The tree bounds each one with a :class:`~bt_grasp.behaviours.timing.ClockTimeout`.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import numpy as np
+from py_trees.common import Status
+
+from bt_grasp import motion as core_motion
+from bt_grasp.behaviours import keys
+from bt_grasp.behaviours.base import CAUSE_IK, CAUSE_OTHER, CAUSE_SLIP, CellBehaviour
+from bt_grasp.behaviours.gripper import describe_forces, pads_holding
+from bt_grasp.calibration import RobotGrasp
+from bt_grasp.config import CellConfig
+from bt_grasp.drivers.protocols import MotionStatus
+from bt_grasp.motion import JointTrajectory
+
+
+def make_solvers(cfg: CellConfig) -> dict[str, Any]:
+    """The IK solvers the behaviours share: ``solver`` (restarts as configured) and
+    ``solver_direct`` (no restarts: the first, cheap try; the recovery adds the restarts)."""
+    from bt_grasp.kinematics import IKSolver
+    from bt_grasp.robot_model import load_panda_arm
+
+    arm = load_panda_arm()
+    direct = dataclasses.replace(cfg.kinematics, max_restarts=0)
+    return {"solver": IKSolver(arm, cfg.kinematics), "solver_direct": IKSolver(arm, direct)}
+
+
+class _NeedsSolver(CellBehaviour):
+    def setup(self, **kwargs: Any) -> None:
+        super().setup(**kwargs)
+        if "solver" not in kwargs:
+            kwargs = {**kwargs, **make_solvers(self.cfg)}
+        self.solver = self.require(kwargs, "solver")
+        self.solver_direct = kwargs.get("solver_direct", self.solver)
+
+    def q_now(self) -> np.ndarray:
+        return np.asarray(self.cell.arm.state().q_rad, dtype=float)
+
+
+class PlanApproach(_NeedsSolver):
+    """IK for the current grasp and the Ruckig trajectories of the pick (approach, descend, lift).
+
+    ``recovery=False``: the grasp's own yaw from the current configuration only (cheap).
+    ``recovery=True``: also the equivalent yaw (a parallel gripper is symmetric under
+    yaw + pi) and random restarts (``kinematics.max_restarts``). FAILURE: cause "ik".
+    """
+
+    READS = (keys.GRASP_CURRENT, keys.MOTION_IK_TRIES)
+    WRITES = (keys.MOTION_PICK, keys.MOTION_IK_TRIES)
+
+    def __init__(self, name: str, cfg: CellConfig, recovery: bool = False) -> None:
+        super().__init__(name, cfg)
+        self.recovery = recovery
+
+    def update(self) -> Status:
+        grasp: RobotGrasp | None = self.get(keys.GRASP_CURRENT)
+        if grasp is None:
+            return self.fail(CAUSE_IK, "no current grasp to plan")
+        self.set(keys.MOTION_IK_TRIES, self.get(keys.MOTION_IK_TRIES, 0) + 1)
+        solver = self.solver if self.recovery else self.solver_direct
+        plan = core_motion.plan_pick(solver, self.q_now(), grasp, self.cfg.kinematics,
+                                     self.cfg.motion, try_equivalent_yaw=self.recovery)
+        where = f"({grasp.x_m:.3f}, {grasp.y_m:.3f}) m, yaw {math.degrees(grasp.yaw_rad):.0f} deg"
+        if not plan.ok:
+            self.set(keys.MOTION_PICK, None)
+            return self.fail(CAUSE_IK, f"IK at {where}: {plan.reason}")
+        self.set(keys.MOTION_PICK, plan)
+        total = sum(t.duration_s for t in (plan.approach, plan.descend, plan.lift) if t is not None)
+        return self.ok(f"IK at {where}: yaw used {math.degrees(plan.yaw_used_rad):.0f} deg,"
+                       f" pick {total:.2f} s")
+
+
+class _ArmMotion(_NeedsSolver):
+    """Make a trajectory (``make``), start it, poll it; stop the arm when preempted."""
+
+    def make(self) -> JointTrajectory | str | None:
+        """The trajectory; a str is why there is none (FAILURE); None: already there."""
+        raise NotImplementedError  # pragma: no cover
+
+    fail_cause = CAUSE_IK  # no trajectory: the planner could not make one
+
+    def initialise(self) -> None:
+        self.started = False
+        self.problem: str | None = None
+        self.trajectory: JointTrajectory | None = None
+        made = self.make()
+        if isinstance(made, str):
+            self.problem = made
+            return
+        self.trajectory = made
+        if made is not None:
+            self.cell.arm.start(made)
+            self.started = True
+            self.t0_s = self.cell.clock.now_s()
+
+    def update(self) -> Status:
+        if self.problem is not None:
+            return self.fail(self.fail_cause, self.problem)
+        if self.trajectory is None:
+            return self.ok("already there")
+        status = self.cell.arm.poll()
+        if status is MotionStatus.RUNNING:
+            return self.watch() or self.running(
+                f"{self.cell.clock.now_s() - self.t0_s:.2f} / {self.trajectory.duration_s:.2f} s")
+        self.started = False
+        if status is MotionStatus.SUCCEEDED:
+            return self.arrived()
+        fault = self.cell.arm.state().fault
+        return self.fail(CAUSE_OTHER, f"arm {status.value}: {fault or 'stopped'}")
+
+    def watch(self) -> Status | None:
+        """Checked every tick while moving; a Status ends the motion (the arm is stopped)."""
+        return None
+
+    def arrived(self) -> Status:
+        return self.ok(f"arrived in {self.cell.clock.now_s() - self.t0_s:.2f} s")
+
+    def stop_arm(self) -> None:
+        if self.started:
+            self.cell.arm.stop()
+        self.started = False
+
+    def terminate(self, new_status: Status) -> None:
+        if new_status == Status.INVALID:
+            self.stop_arm()
+
+    def from_here(self, trajectory: JointTrajectory) -> JointTrajectory:
+        """A stored trajectory, re-planned from the arm's reading if it has drifted from its start."""
+        q = self.q_now()
+        if float(np.max(np.abs(trajectory.q_rad[0] - q))) <= self.cfg.tree.replan_tolerance_rad:
+            return trajectory
+        return core_motion.plan_joint_motion(q, trajectory.q_rad[-1], self.cfg.motion)
+
+
+class Move(_ArmMotion):
+    """Follow one stored segment of the pick plan (``segment``: "approach" | "descend" | "lift")."""
+
+    READS = (keys.MOTION_PICK,)
+
+    def __init__(self, name: str, cfg: CellConfig, segment: str) -> None:
+        super().__init__(name, cfg)
+        if segment not in ("approach", "descend", "lift"):
+            raise ValueError(f"Move '{name}': unknown segment {segment!r}")
+        self.segment = segment
+
+    def make(self) -> JointTrajectory | str | None:
+        plan = self.get(keys.MOTION_PICK)
+        if plan is None or getattr(plan, self.segment) is None:
+            return f"no {self.segment} trajectory planned"
+        return self.from_here(getattr(plan, self.segment))
+
+
+class MoveToPose(_ArmMotion):
+    """A joint-space move to a configuration (default: the ready pose ``motion.home_q_rad``)."""
+
+    def __init__(self, name: str, cfg: CellConfig, q_goal_rad: tuple[float, ...] | None = None) -> None:
+        super().__init__(name, cfg)
+        self.q_goal = np.asarray(cfg.motion.home_q_rad if q_goal_rad is None else q_goal_rad, dtype=float)
+
+    def make(self) -> JointTrajectory | str | None:
+        q = self.q_now()
+        if float(np.max(np.abs(q - self.q_goal))) <= self.cfg.tree.at_pose_tolerance_rad:
+            return None
+        return core_motion.plan_joint_motion(q, self.q_goal, self.cfg.motion)
+
+
+VERTICAL_TARGETS = ("grasp", "back_off", "clear")
+
+
+class MoveVertical(_ArmMotion):
+    """A straight vertical TCP segment from where the TCP is, keeping its yaw.
+
+    ``target``: "grasp" (down to the grasp height over the current grasp, with the yaw the
+    pick plan used), "back_off" (up ``gripper.back_off_m``), "clear" (up to the approach
+    height if below it; nothing when above).
+    """
+
+    READS = (keys.GRASP_CURRENT, keys.MOTION_PICK)
+
+    def __init__(self, name: str, cfg: CellConfig, target: str) -> None:
+        super().__init__(name, cfg)
+        if target not in VERTICAL_TARGETS + ("lift",):
+            raise ValueError(f"MoveVertical '{name}': unknown target {target!r}")
+        self.target = target
+
+    def z_goal(self, z_now: float) -> float | None:
+        k = self.cfg.kinematics
+        if self.target == "grasp":
+            return k.belt_height_m + k.grasp_height_m
+        if self.target == "back_off":
+            return z_now + self.cfg.gripper.back_off_m
+        if self.target == "lift":
+            return k.belt_height_m + k.grasp_height_m + k.lift_height_m
+        clear = k.belt_height_m + k.approach_height_m
+        return clear if z_now < clear - k.position_tolerance_m else None
+
+    def make(self) -> JointTrajectory | str | None:
+        q = self.q_now()
+        p, yaw = self.solver.fk(q)
+        x, y = float(p[0]), float(p[1])
+        if self.target == "grasp":
+            grasp: RobotGrasp | None = self.get(keys.GRASP_CURRENT)
+            plan = self.get(keys.MOTION_PICK)
+            if grasp is None or plan is None:
+                return "no grasp planned to descend to"
+            x, y, yaw = grasp.x_m, grasp.y_m, plan.yaw_used_rad
+        z_to = self.z_goal(float(p[2]))
+        if z_to is None:
+            return None
+        mp = core_motion.plan_vertical(self.solver, q, x, y, float(p[2]), z_to, yaw, self.cfg.motion)
+        if not mp.ok:
+            return f"vertical move to z {z_to:.3f} m: {mp.reason}"
+        return mp.trajectory
+
+
+class Lift(MoveVertical):
+    """Lift the object ``kinematics.lift_height_m`` and re-check contact after lifting.
+
+    Contact is watched every tick: a pad dropping below the threshold stops the arm and fails
+    with cause "slip" (the tree then re-perceives). SUCCESS only when both pads still press
+    after the lift.
+    """
+
+    WRITES = (keys.GRIPPER_CONTACT, keys.GRIPPER_PAD_FORCES)
+
+    def __init__(self, name: str, cfg: CellConfig) -> None:
+        super().__init__(name, cfg, target="lift")
+
+    def holding(self) -> tuple[bool, str]:
+        threshold = self.cfg.gripper.contact_threshold_n
+        held, pair = pads_holding(self.cell.gripper.state(), threshold)
+        self.set(keys.GRIPPER_CONTACT, held)
+        self.set(keys.GRIPPER_PAD_FORCES, pair)
+        return held, describe_forces(pair, threshold)
+
+    def watch(self) -> Status | None:
+        held, text = self.holding()
+        if held:
+            return None
+        self.stop_arm()
+        return self.fail(CAUSE_SLIP, f"contact lost while moving: {text}")
+
+    def arrived(self) -> Status:
+        held, text = self.holding()
+        if not held:
+            return self.fail(CAUSE_SLIP, f"contact lost after lifting: {text}")
+        return self.ok(f"lifted, still holding: {text}")
+
+
+class Place(Lift):
+    """Carry the object to the bin (``tree.place_position_m``) watching contact, then open.
+
+    SUCCESS only after contact held all the way to the bin and the fingers opened there.
+    """
+
+    def __init__(self, name: str, cfg: CellConfig) -> None:
+        MoveVertical.__init__(self, name, cfg, target="lift")
+        self.opening = False
+
+    def make(self) -> JointTrajectory | str | None:
+        self.opening = False
+        q = self.q_now()
+        _, yaw = self.solver.fk(q)
+        mp = core_motion.plan_place(self.solver, q, np.asarray(self.cfg.tree.place_position_m), yaw,
+                                    self.cfg.motion)
+        if not mp.ok:
+            return f"no path to the bin: {mp.reason}"
+        return mp.trajectory
+
+    def update(self) -> Status:
+        if not self.opening:
+            status = super().update()
+            if status != Status.SUCCESS:
+                return status
+            # At the bin, still holding (arrived() checked): release.
+            self.cell.gripper.open(self.cfg.gripper.max_opening_m)
+            self.opening = True
+            return self.running("at the bin: opening")
+        status = self.cell.gripper.poll()
+        if status is MotionStatus.RUNNING:
+            return self.running("at the bin: opening")
+        self.opening = False
+        if status is MotionStatus.SUCCEEDED:
+            return self.ok("released in the bin")
+        return self.fail(CAUSE_OTHER, f"gripper did not open at the bin: "
+                                      f"{self.cell.gripper.state().fault or status.value}")
+
+    def arrived(self) -> Status:
+        held, text = self.holding()
+        if not held:
+            return self.fail(CAUSE_SLIP, f"contact lost on the way to the bin: {text}")
+        return self.ok(f"at the bin, holding: {text}")
+
+    def terminate(self, new_status: Status) -> None:
+        super().terminate(new_status)
+        if new_status == Status.INVALID and self.opening:
+            self.cell.gripper.stop()
+        self.opening = False

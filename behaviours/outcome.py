@@ -1,0 +1,231 @@
+"""How an attempt starts and ends: StartAttempt, GiveUp, MarkSuccess, MarkFailure, SkipObject,
+RetryOnLostObject and RecordOutcome.
+
+An attempt is decided exactly once: ``/outcome/result`` goes from None to "success" (only
+MarkSuccess, placed after Lift and Place) or "failure" (with a cause). RecordOutcome then builds
+the :class:`~bt_grasp.records.AttemptRecord` and hands it to the sink given to ``setup``.
+"""
+from __future__ import annotations
+
+import math
+import time
+from typing import Any, Callable
+
+import py_trees
+from py_trees.common import Status
+
+from bt_grasp.behaviours import keys
+from bt_grasp.behaviours.base import CAUSE_OTHER, CAUSE_SLIP, CellBehaviour, CellMixin
+from bt_grasp.config import CellConfig
+from bt_grasp.records import FAILURE_CAUSES, AttemptRecord
+
+RESULT_SUCCESS = "success"
+RESULT_FAILURE = "failure"
+
+# The keys that belong to one attempt and are reset when the next one starts.
+PER_ATTEMPT_KEYS: dict[str, Any] = {
+    keys.PERCEPTION_SCENE: None, keys.PERCEPTION_FRAMES: 0, keys.GRASP_CONFIRMED: None,
+    keys.GRASP_INDEX: 0, keys.GRASP_CURRENT: None, keys.GRASP_PROBABILITY: math.nan,
+    keys.MOTION_PICK: None, keys.MOTION_IK_TRIES: 0, keys.GRIPPER_CONTACT: False,
+    keys.GRIPPER_PAD_FORCES: (0.0, 0.0), keys.GRIPPER_CLOSE_ATTEMPTS: 0, keys.OUTCOME_RESULT: None,
+    keys.OUTCOME_CAUSE: "", keys.OUTCOME_REASON: "", keys.OUTCOME_RECORD: None,
+}
+
+
+class StartAttempt(CellBehaviour):
+    """Reset the per-attempt keys and note the start time (cell clock). Instant."""
+
+    WRITES = tuple(PER_ATTEMPT_KEYS) + (keys.OUTCOME_STARTED, keys.PERCEPTION_SKIPPED,
+                                        keys.CELL_FAULT, keys.CELL_STOP)
+
+    def update(self) -> Status:
+        for key, value in PER_ATTEMPT_KEYS.items():
+            self.set(key, value)
+        # Session-long keys: created once, kept across attempts.
+        for key, value in ((keys.PERCEPTION_SKIPPED, ()), (keys.CELL_FAULT, None), (keys.CELL_STOP, False)):
+            if not self.bb.exists(key):
+                self.set(key, value)
+        now = self.cell.clock.now_s()
+        self.set(keys.OUTCOME_STARTED, now)
+        return self.ok(f"attempt started at {now:.2f} s")
+
+
+class GiveUp(CellBehaviour):
+    """Always FAILURE with a cause: the visible end of a chain of recoveries."""
+
+    def __init__(self, name: str, cfg: CellConfig, cause: str, reason: str) -> None:
+        super().__init__(name, cfg)
+        if cause not in FAILURE_CAUSES:
+            raise ValueError(f"GiveUp '{name}': cause {cause!r} not in {FAILURE_CAUSES}")
+        self.cause, self.reason = cause, reason
+
+    def update(self) -> Status:
+        return self.fail(self.cause, self.reason)
+
+
+class MarkSuccess(CellBehaviour):
+    """Decide "success". Placed after Lift and Place, and it re-checks their evidence: contact
+    held when the fingers opened at the bin. A failed pick is never recorded as a success."""
+
+    READS = (keys.GRIPPER_CONTACT, keys.OUTCOME_RESULT)
+    WRITES = (keys.OUTCOME_RESULT,)
+
+    def update(self) -> Status:
+        if self.get(keys.OUTCOME_RESULT) is not None:
+            raise RuntimeError(f"MarkSuccess '{self.name}': the attempt was already decided "
+                               f"({self.get(keys.OUTCOME_RESULT)}): the tree is miswired")
+        if not self.get(keys.GRIPPER_CONTACT, False):
+            return self.fail(CAUSE_SLIP, "no contact recorded at the release: not a success")
+        self.set(keys.OUTCOME_RESULT, RESULT_SUCCESS)
+        self.set(keys.OUTCOME_CAUSE, "")
+        return self.ok("picked and placed")
+
+
+class MarkFailure(CellBehaviour):
+    """Decide "failure" with ``cause`` (default: the cause the last failed step wrote). SUCCESS:
+    deciding is done; the attempt's outcome is in the blackboard, not in this status."""
+
+    READS = (keys.OUTCOME_CAUSE, keys.OUTCOME_REASON, keys.CELL_FAULT)
+    WRITES = (keys.OUTCOME_RESULT,)
+
+    def __init__(self, name: str, cfg: CellConfig, cause: str | None = None,
+                 reason: str | None = None) -> None:
+        super().__init__(name, cfg)
+        if cause is not None and cause not in FAILURE_CAUSES:
+            raise ValueError(f"MarkFailure '{name}': cause {cause!r} not in {FAILURE_CAUSES}")
+        self.cause, self.reason = cause, reason
+
+    def decide(self) -> tuple[str, str]:
+        cause = self.cause or self.get(keys.OUTCOME_CAUSE) or CAUSE_OTHER
+        reason = self.reason or self.get(keys.OUTCOME_REASON) or "no reason recorded"
+        if self.cause is not None and self.reason is None and self.get(keys.CELL_FAULT):
+            reason = str(self.get(keys.CELL_FAULT))
+        self.set(keys.OUTCOME_RESULT, RESULT_FAILURE)
+        self.set(keys.OUTCOME_CAUSE, cause)
+        self.set(keys.OUTCOME_REASON, reason)
+        return cause, reason
+
+    def update(self) -> Status:
+        cause, reason = self.decide()
+        return self.ok(f"failed ({cause}): {reason}")
+
+
+class SkipObject(MarkFailure):
+    """Give up on this object and say so: it is marked failed and later perception ignores it."""
+
+    READS = MarkFailure.READS + (keys.GRASP_CURRENT, keys.PERCEPTION_SKIPPED, keys.PERCEPTION_SCENE)
+    WRITES = MarkFailure.WRITES + (keys.PERCEPTION_SKIPPED,)
+
+    def update(self) -> Status:
+        cause, reason = self.decide()
+        where = self._where()
+        if where is None:
+            return self.ok(f"nothing to skip ({cause}): {reason}")
+        self.set(keys.PERCEPTION_SKIPPED, tuple(self.get(keys.PERCEPTION_SKIPPED, ())) + (where,))
+        return self.ok(f"skipping the object at ({where[0]:.3f}, {where[1]:.3f}) m ({cause}): {reason}")
+
+    def _where(self) -> tuple[float, float] | None:
+        grasp = self.get(keys.GRASP_CURRENT)
+        if grasp is not None:
+            return (float(grasp.x_m), float(grasp.y_m))
+        return None
+
+
+class RetryOnLostObject(CellMixin, py_trees.decorators.Decorator):
+    """Run the pick again (which re-perceives) when it failed because the object was lost.
+
+    Only a failure with cause "slip" is retried, at most ``tree.max_lost_object_retries``
+    times; any other failure passes through to the skip branch.
+    """
+
+    READS = (keys.OUTCOME_CAUSE,)
+
+    def __init__(self, name: str, child: py_trees.behaviour.Behaviour, cfg: CellConfig) -> None:
+        py_trees.decorators.Decorator.__init__(self, name=name, child=child)
+        self._init_cell(cfg)
+        self.retries = 0
+
+    def initialise(self) -> None:
+        self.retries = 0
+
+    def update(self) -> Status:
+        status = self.decorated.status
+        if status == Status.SUCCESS:
+            return self.ok(self.decorated.feedback_message)
+        if status == Status.RUNNING:
+            return self.running(f"retries {self.retries}/{self.cfg.tree.max_lost_object_retries}")
+        if self.get(keys.OUTCOME_CAUSE) == CAUSE_SLIP and self.retries < self.cfg.tree.max_lost_object_retries:
+            self.retries += 1
+            return self.running(f"object lost: re-perceiving and picking again "
+                                f"({self.retries}/{self.cfg.tree.max_lost_object_retries})")
+        self.feedback_message = f"not retried: {self.get(keys.OUTCOME_CAUSE)}"
+        return Status.FAILURE
+
+
+class RecordOutcome(CellBehaviour):
+    """Build the attempt's AttemptRecord, write it to ``/outcome/record`` and to the sink.
+
+    ``setup(on_attempt=callable)`` (optional) receives each record (the runner passes a
+    RecordWriter through it); ``describe_object=callable(x_m, y_m) -> (name, area)`` (optional)
+    names the object (the simulated cell knows; a real cell leaves it empty).
+    """
+
+    READS = (keys.OUTCOME_RESULT, keys.OUTCOME_STARTED, keys.GRASP_CURRENT, keys.GRASP_PROBABILITY,
+             keys.MOTION_PICK)
+    WRITES = (keys.OUTCOME_RECORD,)
+
+    def __init__(self, name: str, cfg: CellConfig, method: str = "novel") -> None:
+        super().__init__(name, cfg)
+        self.method = method
+
+    def setup(self, **kwargs: Any) -> None:
+        super().setup(**kwargs)
+        self.on_attempt: Callable[[AttemptRecord], None] | None = kwargs.get("on_attempt")
+        self.describe_object: Callable[[float, float], tuple[str, int | None]] | None = \
+            kwargs.get("describe_object")
+
+    def update(self) -> Status:
+        record = build_record(self, self.method)
+        self.set(keys.OUTCOME_RECORD, record)
+        if self.on_attempt is not None:
+            self.on_attempt(record)
+        if record.succeeded:
+            return self.ok("recorded: success")
+        return self.ok(f"recorded: failure ({record.failure_cause})")
+
+
+def build_record(node: CellBehaviour, method: str) -> AttemptRecord:
+    """The record of the attempt in the blackboard (shared with the runner's fallback path)."""
+    result = node.get(keys.OUTCOME_RESULT)
+    if result not in (RESULT_SUCCESS, RESULT_FAILURE):
+        raise RuntimeError(f"{node.name}: the attempt ended undecided (/outcome/result={result!r}):"
+                           " the tree is miswired")
+    grasp = node.get(keys.GRASP_CURRENT)
+    nan = math.nan
+    x, y, oz = (grasp.x_m, grasp.y_m, grasp.oz_rad) if grasp is not None else (nan, nan, nan)
+    name, area = "", None
+    describe = getattr(node, "describe_object", None)
+    if describe is not None and grasp is not None:
+        name, area = describe(x, y)
+    p = node.get(keys.GRASP_PROBABILITY, nan)
+    return AttemptRecord(time=time.time(), cell=node.cell.name, object=name, area=area, method=method,
+                         calc_x=x, calc_y=y, calc_oz=oz,
+                         predicted_probability=nan if p is None else float(p),
+                         outcome=result,
+                         failure_cause="" if result == RESULT_SUCCESS else (node.get(keys.OUTCOME_CAUSE) or CAUSE_OTHER))
+
+
+class CauseIs(CellBehaviour):
+    """Condition: SUCCESS when the last failure's cause is one of ``causes``."""
+
+    READS = (keys.OUTCOME_CAUSE,)
+
+    def __init__(self, name: str, cfg: CellConfig, *causes: str) -> None:
+        super().__init__(name, cfg)
+        self.causes = causes
+
+    def update(self) -> Status:
+        cause = self.get(keys.OUTCOME_CAUSE)
+        if cause in self.causes:
+            return self.ok(f"last failure: {cause}")
+        return self.fail_quietly(f"last failure was {cause!r}, not {'/'.join(self.causes)}")

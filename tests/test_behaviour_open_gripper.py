@@ -1,0 +1,50 @@
+"""OpenGripper with a mocked gripper."""
+from __future__ import annotations
+
+import py_trees
+import pytest
+from py_trees.common import Status
+
+from bt_grasp.behaviours.gripper import OpenGripper
+from bt_grasp.behaviours.testing import tick
+from bt_grasp.config import CellConfig
+from bt_grasp.drivers.mock import MockGripper, mock_cell
+
+CFG = CellConfig()
+
+
+@pytest.fixture(autouse=True)
+def clean_blackboard():
+    py_trees.blackboard.Blackboard.clear()
+    yield
+    py_trees.blackboard.Blackboard.clear()
+
+
+def make(polls: int = 1):
+    gripper = MockGripper(polls_to_finish=polls)
+    b = OpenGripper("Open", CFG)
+    b.setup(cell=mock_cell(gripper=gripper))
+    return b, gripper
+
+
+def test_open_runs_then_succeeds_at_the_full_opening():
+    b, gripper = make(polls=3)
+    assert [tick(b) for _ in range(3)] == [Status.RUNNING, Status.RUNNING, Status.SUCCESS]
+    assert gripper.called("open") == [(CFG.gripper.max_opening_m,)]
+    assert gripper.state().width_m == pytest.approx(CFG.gripper.max_opening_m)
+    assert "open done at 120.0 mm" == b.feedback_message
+
+
+def test_open_failure_names_the_fault():
+    b, gripper = make(polls=5)
+    tick(b)
+    gripper.inject_fault("finger jammed")
+    assert tick(b) == Status.FAILURE
+    assert b.feedback_message == "open failed: finger jammed"
+
+
+def test_preempted_open_holds():
+    b, gripper = make(polls=5)
+    tick(b)
+    b.stop(Status.INVALID)
+    assert gripper.call_names() == ["open", "stop"]
