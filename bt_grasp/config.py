@@ -274,6 +274,12 @@ class MotionConfig:
     jerk_scale: float = 0.3
     control_rate_hz: float = 1000.0  # the real arm's FCI rate
     cartesian_step_m: float = 0.02  # IK waypoint spacing on straight vertical segments
+    # A straight segment is refused when its sampled TCP leaves the line by more than this
+    # (the spline through the IK waypoints is checked by forward kinematics at every sample).
+    path_tolerance_m: float = 1e-3
+    # Consecutive IK waypoints differing by more than this in any joint: the solver jumped to
+    # another arm posture, which is no straight segment.
+    max_waypoint_joint_step_rad: float = 0.3
     motion_timeout_s: float = 15.0
     home_q_rad: tuple[float, ...] = (0.0, -math.pi / 4, 0.0, -3 * math.pi / 4, 0.0, math.pi / 2,
                                      math.pi / 4)
@@ -284,6 +290,8 @@ class MotionConfig:
             _require(0.0 < v <= 1.0, name, "must be in (0, 1]")
         _require(self.control_rate_hz > 0, "control_rate_hz", "must be > 0")
         _require(self.cartesian_step_m > 0, "cartesian_step_m", "must be > 0")
+        _require(self.path_tolerance_m > 0, "path_tolerance_m", "must be > 0")
+        _require(self.max_waypoint_joint_step_rad > 0, "max_waypoint_joint_step_rad", "must be > 0")
         _require(self.motion_timeout_s > 0, "motion_timeout_s", "must be > 0")
         _require(len(self.home_q_rad) == 7, "home_q_rad", "must have 7 joint values")
 
