@@ -1,0 +1,141 @@
+"""StartAttempt, MarkSuccess, MarkFailure, SkipObject, RetryOnLostObject and RecordOutcome."""
+from __future__ import annotations
+
+import math
+
+import py_trees
+import pytest
+from py_trees.common import Status
+
+from bt_grasp.behaviours import keys
+from bt_grasp.behaviours.outcome import (GiveUp, MarkFailure, MarkSuccess, RecordOutcome,
+                                         RetryOnLostObject, SkipObject, StartAttempt)
+from bt_grasp.behaviours.testing import setup_tree, tick
+from bt_grasp.calibration import RobotGrasp
+from bt_grasp.config import CellConfig
+from bt_grasp.drivers.mock import ManualClock, mock_cell
+from bt_grasp.records import AttemptRecord
+
+CFG = CellConfig()
+BB = py_trees.blackboard.Blackboard
+GRASP = RobotGrasp(x_m=0.1, y_m=0.45, yaw_rad=0.2, oz_rad=math.pi + 0.2, width_m=0.04)
+
+
+@pytest.fixture(autouse=True)
+def clean_blackboard():
+    BB.clear()
+    yield
+    BB.clear()
+
+
+@pytest.fixture
+def cell():
+    return mock_cell(clock=ManualClock(12.5))
+
+
+def run(b, cell, **kw):
+    b.setup(cell=cell, **kw)
+    return tick(b)
+
+
+def started(cell):
+    assert run(StartAttempt("Start", CFG), cell) == Status.SUCCESS
+
+
+def test_start_resets_the_attempt_but_keeps_the_session_keys(cell):
+    BB.storage[keys.PERCEPTION_SKIPPED] = ((0.3, 0.4),)
+    BB.storage[keys.OUTCOME_RESULT] = "success"
+    started(cell)
+    assert BB.storage[keys.OUTCOME_RESULT] is None and BB.storage[keys.OUTCOME_STARTED] == 12.5
+    assert BB.storage[keys.PERCEPTION_SKIPPED] == ((0.3, 0.4),)
+    assert BB.storage[keys.CELL_FAULT] is None and BB.storage[keys.CELL_STOP] is False
+
+
+def test_success_needs_the_contact_reading_of_the_release(cell):
+    started(cell)
+    b = MarkSuccess("Mark success", CFG)
+    assert run(b, cell) == Status.FAILURE  # no contact recorded
+    assert BB.storage[keys.OUTCOME_RESULT] is None and BB.storage[keys.OUTCOME_CAUSE] == "slip"
+    BB.storage[keys.GRIPPER_CONTACT] = True
+    assert tick(b) == Status.SUCCESS and BB.storage[keys.OUTCOME_RESULT] == "success"
+    with pytest.raises(RuntimeError, match="already decided"):
+        tick(b)
+
+
+def test_mark_failure_takes_the_last_cause_or_its_own(cell):
+    started(cell)
+    assert run(GiveUp("Flag", CFG, "gripper", "no contact after 3 close(s)"), cell) == Status.FAILURE
+    b = MarkFailure("Mark failure", CFG)
+    assert run(b, cell) == Status.SUCCESS
+    assert BB.storage[keys.OUTCOME_RESULT] == "failure" and BB.storage[keys.OUTCOME_CAUSE] == "gripper"
+    assert b.feedback_message == "failed (gripper): Flag: no contact after 3 close(s)"
+    BB.storage[keys.CELL_FAULT] = "arm: reflex"
+    b2 = MarkFailure("Mark failure (fault)", CFG, cause="other")
+    run(b2, cell)
+    assert BB.storage[keys.OUTCOME_CAUSE] == "other" and BB.storage[keys.OUTCOME_REASON] == "arm: reflex"
+
+
+def test_unknown_causes_are_refused_when_building():
+    with pytest.raises(ValueError, match="not in"):
+        MarkFailure("m", CFG, cause="bad luck")
+    with pytest.raises(ValueError, match="not in"):
+        GiveUp("g", CFG, "bad luck", "")
+
+
+def test_skip_remembers_where_the_object_was(cell):
+    started(cell)
+    BB.storage[keys.GRASP_CURRENT] = GRASP
+    BB.storage[keys.OUTCOME_CAUSE] = "ik"
+    BB.storage[keys.OUTCOME_REASON] = "Plan approach: out_of_reach"
+    b = SkipObject("Skip", CFG)
+    assert run(b, cell) == Status.SUCCESS
+    assert BB.storage[keys.PERCEPTION_SKIPPED] == ((0.1, 0.45),)
+    assert b.feedback_message == "skipping the object at (0.100, 0.450) m (ik): Plan approach: out_of_reach"
+
+
+def test_record_outcome_builds_the_record_and_hands_it_on(cell):
+    started(cell)
+    BB.storage[keys.GRASP_CURRENT] = GRASP
+    BB.storage[keys.GRASP_PROBABILITY] = 0.8
+    BB.storage[keys.GRIPPER_CONTACT] = True
+    run(MarkSuccess("Mark", CFG), cell)
+    got: list[AttemptRecord] = []
+    b = RecordOutcome("Record", CFG, "novel")
+    assert run(b, cell, on_attempt=got.append, describe_object=lambda x, y: ("sponge", 3)) == Status.SUCCESS
+    rec = got[0]
+    assert BB.storage[keys.OUTCOME_RECORD] is rec
+    assert (rec.outcome, rec.failure_cause, rec.object, rec.area, rec.method, rec.cell) == \
+        ("success", "", "sponge", 3, "novel", "mock")
+    assert (rec.calc_x, rec.calc_y, rec.calc_oz, rec.predicted_probability) == (0.1, 0.45, math.pi + 0.2, 0.8)
+
+
+def test_a_failure_without_a_grasp_records_nan_features(cell):
+    started(cell)
+    BB.storage[keys.OUTCOME_CAUSE] = "perception"
+    run(MarkFailure("Mark", CFG), cell)
+    got = []
+    run(RecordOutcome("Record", CFG), cell, on_attempt=got.append)
+    assert got[0].failure_cause == "perception" and not got[0].has_grasp and got[0].object == ""
+
+
+def test_an_undecided_attempt_is_a_wiring_error(cell):
+    started(cell)
+    with pytest.raises(RuntimeError, match="undecided"):
+        run(RecordOutcome("Record", CFG), cell)
+
+
+def test_retry_on_lost_object_retries_slips_only():
+    cfg = CFG.with_section("tree", max_lost_object_retries=1)
+    child = py_trees.behaviours.StatusQueue("pick", queue=[Status.FAILURE, Status.FAILURE],
+                                            eventually=Status.SUCCESS)
+    retry = RetryOnLostObject("Re-perceive if lost", child, cfg)
+    setup_tree(retry, cell=mock_cell())
+    BB.storage[keys.OUTCOME_CAUSE] = "slip"
+    assert tick(retry) == Status.RUNNING
+    assert "object lost: re-perceiving" in retry.feedback_message
+    assert tick(retry) == Status.FAILURE  # the second slip: out of retries
+    child2 = py_trees.behaviours.StatusQueue("pick", queue=[Status.FAILURE], eventually=Status.SUCCESS)
+    retry2 = RetryOnLostObject("r", child2, cfg)
+    setup_tree(retry2, cell=mock_cell())
+    BB.storage[keys.OUTCOME_CAUSE] = "gripper"
+    assert tick(retry2) == Status.FAILURE and retry2.feedback_message == "not retried: gripper"
