@@ -24,12 +24,16 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
 
 from bt_grasp.config import CalibrationConfig
 from bt_grasp.errors import InputError
+
+if TYPE_CHECKING:  # the planners import nothing from here; keep this module light
+    from bt_grasp.grasp import Grasp
 
 MIN_HOMOGRAPHY_PAIRS = 4  # a homography has 8 degrees of freedom, each pair gives 2 equations
 # Degeneracy test on the Hartley-normalised DLT system: the fit is unique only when the system
@@ -134,7 +138,7 @@ class PixelCalibration:
             raise InputError(f"base_to_px: expected (..., 2) metres, got shape {pts.shape}")
         return _apply(self.H_px_base, pts, "base_to_px")
 
-    def grasp_to_robot(self, g: object) -> RobotGrasp:
+    def grasp_to_robot(self, g: "Grasp") -> RobotGrasp:
         """A pixel grasp (anything with ``p1_px``, ``p2_px``, ``center_px``) in the base frame.
 
         The yaw comes from the two contacts mapped into the base frame, not from the image

@@ -45,6 +45,8 @@ def _frame(tmp_path, name="scene.png", draw=None, dtype=np.uint8, channels=1, si
         img = img.astype(np.uint16) * 257
     if channels == 3:
         img = cv2.cvtColor(img, cv2.COLOR_GRAY2BGR)
+    if channels == 4:
+        img = cv2.cvtColor(img, cv2.COLOR_GRAY2BGRA)
     path = tmp_path / name
     assert cv2.imwrite(str(path), img)
     return path
@@ -189,10 +191,15 @@ def test_colour_image_is_converted_with_a_note(capsys, tmp_path):
     draw = lambda im: cv2.circle(im, (900, V_MID), 28, 200, -1)  # noqa: E731
     grey = _frame(tmp_path, "g.png", draw)
     colour = _frame(tmp_path, "c.png", draw, channels=3)
+    alpha = _frame(tmp_path, "a.png", draw, channels=4)
     a, err_a = _json(capsys, grey)
     b, err_b = _json(capsys, colour)
-    assert err_a == "" and "converted to grey" in err_b and "c.png" in err_b
-    assert a["grasp"] == b["grasp"]
+    c, err_c = _json(capsys, alpha)
+    assert err_a == ""
+    assert "converted to grey" in err_b and "c.png" in err_b and "3-channel" in err_b
+    assert "converted to grey" in err_c and "4-channel" in err_c
+    assert a["grasp"] is not None
+    assert a["grasp"] == b["grasp"] == c["grasp"]
 
 
 def _assert_one_line_error(code, out, err, *fragments):
