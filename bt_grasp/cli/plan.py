@@ -53,7 +53,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="novel: the scored-pair search (default); baseline: the previous work's "
                         "centroid + PCA")
     p.add_argument("--rotations", metavar="N", type=int, default=None,
-                   help="search rotations over [0, 180) degrees (default: [grasp] rotations, 9)")
+                   help="novel method's search rotations over [0, 180) degrees (default: [grasp] "
+                        "rotations, 9; validated but unused by the baseline)")
     p.add_argument("--all", action="store_true", help="plan every object, not only the target")
     p.add_argument("--overlay", metavar="OUT.png", default=None,
                    help="write the picture of the grasp(s) (thesis figures 22, 26, 28)")
