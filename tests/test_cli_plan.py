@@ -157,6 +157,20 @@ def test_overlay_draws_the_pair_on_a_picture_of_the_frame(capsys, tmp_path):
         u, v = (int(round(c)) for c in doc["grasp"][key])
         assert tuple(int(x) for x in pic[v, u]) == bgr
     assert (pic[100:200, 100:200] == grey[100:200, 100:200, None]).all()
+    # the tangent lines (green) run along the ball's outline at both contacts: perpendicular
+    # to the radius there; the closing arrows (magenta) lie on the closing line outside it
+    c = np.array(doc["objects"][0]["centroid_px"])
+    for key in ("p1_px", "p2_px"):
+        p = np.array(doc["grasp"][key])
+        radial = (p - c) / np.linalg.norm(p - c)
+        tangent = np.array([-radial[1], radial[0]])
+        for side in (-1, 1):
+            u, v = np.rint(p + side * 15 * tangent).astype(int)
+            b, g, r = (int(x) for x in pic[v - 1:v + 2, u - 1:u + 2].reshape(-1, 3).max(axis=0))
+            assert g > 200 and r < 120, (key, side, (b, g, r))
+        u, v = np.rint(p + 12 * radial).astype(int)
+        b, g, r = (int(x) for x in pic[v - 1:v + 2, u - 1:u + 2].reshape(-1, 3).max(axis=0))
+        assert b > 200 and r > 200, (key, (b, g, r))
 
 
 def test_overlay_with_all_and_no_grasp_still_writes(capsys, tmp_path):
