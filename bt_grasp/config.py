@@ -277,6 +277,7 @@ class MotionConfig:
     # A straight segment is refused when its sampled TCP leaves the line by more than this
     # (the spline through the IK waypoints is checked by forward kinematics at every sample).
     path_tolerance_m: float = 1e-3
+    path_rotation_tolerance_rad: float = 0.01  # and the TCP may not turn more than this
     # Consecutive IK waypoints differing by more than this in any joint: the solver jumped to
     # another arm posture, which is no straight segment.
     max_waypoint_joint_step_rad: float = 0.3
@@ -291,6 +292,7 @@ class MotionConfig:
         _require(self.control_rate_hz > 0, "control_rate_hz", "must be > 0")
         _require(self.cartesian_step_m > 0, "cartesian_step_m", "must be > 0")
         _require(self.path_tolerance_m > 0, "path_tolerance_m", "must be > 0")
+        _require(self.path_rotation_tolerance_rad > 0, "path_rotation_tolerance_rad", "must be > 0")
         _require(self.max_waypoint_joint_step_rad > 0, "max_waypoint_joint_step_rad", "must be > 0")
         _require(self.motion_timeout_s > 0, "motion_timeout_s", "must be > 0")
         _require(len(self.home_q_rad) == 7, "home_q_rad", "must have 7 joint values")
