@@ -20,6 +20,9 @@ COMMAND_MODULES = (
     "calibrate",
     "train",
     "experiment",
+    "run",
+    "tree",
+    "replay",
 )
 
 EXIT_USAGE = 2
