@@ -1,0 +1,264 @@
+"""Camera drivers of the real cell: image-folder replay, OpenCV VideoCapture, GenICam (harvesters).
+
+All three hand out mono8 :class:`Frame` objects through :func:`to_mono8`, whose rules are:
+
+* 2-D uint8: as it is;
+* 2-D uint16 (Mono10/12/16 and 16-bit PNGs): scaled by ``255 / max_value`` of its bit depth
+  (``bit_depth`` argument, default 16) and rounded, so the full range maps to 0..255;
+* 3 channels (OpenCV's BGR order) or 4 (BGRA): OpenCV's luminance conversion
+  (0.299 R + 0.587 G + 0.114 B);
+* one-channel 3-D (H x W x 1): squeezed;
+* anything else (float images, other channel counts): refused with a DriverError naming it.
+
+``grab()`` never blocks longer than one bounded wait (``camera_timeout_s`` for GenICam; a
+VideoCapture read; one file read) and returns None for a frame that did not come.
+"""
+from __future__ import annotations
+
+import importlib
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+import cv2
+import numpy as np
+
+from bt_grasp.config import RealConfig
+from bt_grasp.drivers.protocols import Frame
+from bt_grasp.errors import DriverError
+
+IMAGE_SUFFIXES = (".png", ".pgm", ".tif", ".tiff", ".bmp", ".jpg", ".jpeg")
+
+
+def to_mono8(image: np.ndarray, bit_depth: int = 16) -> np.ndarray:
+    """Convert a camera or file image to 2-D uint8 by the rules in the module docstring."""
+    img = np.asarray(image)
+    if img.ndim == 3 and img.shape[2] == 1:
+        img = img[:, :, 0]
+    if img.ndim == 3 and img.shape[2] in (3, 4) and img.dtype in (np.uint8, np.uint16):
+        code = cv2.COLOR_BGR2GRAY if img.shape[2] == 3 else cv2.COLOR_BGRA2GRAY
+        img = cv2.cvtColor(img, code)
+    if img.ndim != 2:
+        raise DriverError(f"camera: cannot make a mono8 frame from an image of shape {img.shape}")
+    if img.dtype == np.uint8:
+        return np.ascontiguousarray(img)
+    if img.dtype == np.uint16:
+        if not 8 < bit_depth <= 16:
+            raise DriverError(f"camera: bit depth {bit_depth} of a 16-bit image must be 9..16")
+        scaled = np.rint(img.astype(np.float64) * (255.0 / ((1 << bit_depth) - 1)))
+        return np.clip(scaled, 0, 255).astype(np.uint8)
+    raise DriverError(f"camera: cannot make a mono8 frame from {img.dtype} pixels")
+
+
+class WallClock:
+    """The real cell's Clock: monotonic wall time; ``sleep`` really sleeps."""
+
+    def now_s(self) -> float:
+        return time.monotonic()
+
+    def sleep(self, duration_s: float) -> None:
+        if duration_s > 0:
+            time.sleep(duration_s)
+
+
+class _CameraBase:
+    def __init__(self, clock: Any = None) -> None:
+        self.clock = clock if clock is not None else WallClock()
+        self._seq = 0
+        self.dropped = 0  # frames that did not come (grab returned None)
+        self.last_error: str | None = None  # why the last frame did not come
+
+    def _frame(self, image: np.ndarray) -> Frame:
+        self._seq += 1
+        return Frame(image=image, stamp_s=self.clock.now_s(), seq=self._seq)
+
+    def _drop(self, why: str) -> None:
+        self.dropped += 1
+        self.last_error = why
+
+
+# --------------------------------------------------------------------------- folder replay
+class FolderCamera(_CameraBase):
+    """Replays the images of a folder in sorted file-name order, one per ``grab()``.
+
+    After the last image ``grab()`` returns None, or starts again when ``loop``. A file that
+    cannot be read is a dropped frame (None, counted in ``dropped``), not an error.
+    """
+
+    def __init__(self, folder: str | Path, loop: bool = False, clock: Any = None,
+                 bit_depth: int = 16) -> None:
+        super().__init__(clock)
+        self.folder = Path(folder)
+        self.loop = loop
+        self.bit_depth = bit_depth
+        self.files: list[Path] = []
+        self._next = 0
+
+    def connect(self) -> None:
+        if not self.folder.is_dir():
+            raise DriverError(f"camera: image folder {self.folder} does not exist")
+        self.files = sorted(p for p in self.folder.iterdir()
+                            if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES)
+        if not self.files:
+            raise DriverError(f"camera: no images ({', '.join(IMAGE_SUFFIXES)}) in "
+                              f"{self.folder}")
+        self._next = 0
+
+    def grab(self) -> Frame | None:
+        if not self.files:
+            raise DriverError("camera: not connected (call connect() first)")
+        if self._next >= len(self.files):
+            if not self.loop:
+                self._drop("end of the image folder")
+                return None
+            self._next = 0
+        path = self.files[self._next]
+        self._next += 1
+        img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+        if img is None:
+            self._drop(f"cannot read {path.name}")
+            return None
+        try:
+            return self._frame(to_mono8(img, self.bit_depth))
+        except DriverError as exc:
+            self._drop(f"{path.name}: {exc}")
+            return None
+
+    def disconnect(self) -> None:
+        self.files = []
+
+
+# --------------------------------------------------------------------------- OpenCV
+class OpenCVCamera(_CameraBase):
+    """An OpenCV ``VideoCapture`` source: a device index (``"0"``), a video file or a URL.
+
+    ``capture_factory`` builds the capture (default ``cv2.VideoCapture``; tests inject one).
+    """
+
+    def __init__(self, source: str | int, clock: Any = None,
+                 capture_factory: Callable[[Any], Any] = cv2.VideoCapture) -> None:
+        super().__init__(clock)
+        self.source: str | int = int(source) if str(source).isdigit() else source
+        self._factory = capture_factory
+        self._cap: Any = None
+
+    def connect(self) -> None:
+        cap = self._factory(self.source)
+        if cap is None or not cap.isOpened():
+            raise DriverError(f"camera: OpenCV cannot open {self.source!r}")
+        if isinstance(self.source, int):
+            # A live device: keep only the newest frame, so grab() is not served stale ones.
+            cap.set(cv2.CAP_PROP_BUFFERSIZE, 1)
+        self._cap = cap
+
+    def grab(self) -> Frame | None:
+        if self._cap is None:
+            raise DriverError("camera: not connected (call connect() first)")
+        ok, img = self._cap.read()
+        if not ok or img is None:
+            self._drop("no frame from VideoCapture (end of the video or a device timeout)")
+            return None
+        try:
+            return self._frame(to_mono8(img))
+        except DriverError as exc:
+            self._drop(str(exc))
+            return None
+
+    def disconnect(self) -> None:
+        if self._cap is not None:
+            self._cap.release()
+            self._cap = None
+
+
+# --------------------------------------------------------------------------- GenICam
+GENICAM_EXTRA = "bt-grasp[genicam]"
+
+
+def _import_harvesters() -> Any:
+    try:
+        return importlib.import_module("harvesters.core")
+    except ImportError as exc:
+        raise DriverError(f"camera: GenICam cameras need harvesters ({exc.msg}); install the "
+                          f"optional extra: pip install '{GENICAM_EXTRA}'") from None
+
+
+class HarvestersCamera(_CameraBase):
+    """A GenICam camera through harvesters and a GenTL producer (.cti file).
+
+    harvesters is imported in ``connect()`` (the optional extra ``bt-grasp[genicam]``); tests
+    pass a stand-in for ``harvesters.core`` as ``module``. The camera is set to Mono8 when it
+    offers it; otherwise frames go through :func:`to_mono8`.
+    """
+
+    def __init__(self, cti_path: str, serial_number: str = "", timeout_s: float = 0.5,
+                 clock: Any = None, module: Any = None) -> None:
+        super().__init__(clock)
+        self.cti_path = cti_path
+        self.serial_number = serial_number
+        self.timeout_s = timeout_s
+        self._module = module
+        self._h: Any = None
+        self._ia: Any = None
+
+    def connect(self) -> None:
+        core = self._module if self._module is not None else _import_harvesters()
+        if not Path(self.cti_path).is_file():
+            raise DriverError(f"camera: GenTL producer {self.cti_path!r} not found")
+        h = core.Harvester()
+        h.add_file(self.cti_path)
+        h.update()
+        if not h.device_info_list:
+            h.reset()
+            raise DriverError(f"camera: no GenICam device found through {self.cti_path}")
+        try:
+            ia = h.create({"serial_number": self.serial_number} if self.serial_number else 0)
+        except (ValueError, IndexError) as exc:
+            h.reset()
+            raise DriverError(f"camera: cannot open GenICam camera "
+                              f"{self.serial_number or '#0'} ({exc})") from None
+        node_map = ia.remote_device.node_map
+        pixel_format = getattr(node_map, "PixelFormat", None)
+        if pixel_format is not None and "Mono8" in getattr(pixel_format, "symbolics", ()):
+            pixel_format.value = "Mono8"
+        ia.start()
+        self._h, self._ia = h, ia
+
+    def grab(self) -> Frame | None:
+        if self._ia is None:
+            raise DriverError("camera: not connected (call connect() first)")
+        buffer = self._ia.try_fetch(timeout=self.timeout_s)  # None on timeout
+        if buffer is None:
+            self._drop(f"no frame within {self.timeout_s} s")
+            return None
+        with buffer:  # the buffer goes back to the acquirer's queue on exit
+            component = buffer.payload.components[0]
+            data = np.asarray(component.data).reshape(component.height, component.width)
+            image = data.copy()
+        try:
+            return self._frame(to_mono8(image))
+        except DriverError as exc:
+            self._drop(str(exc))
+            return None
+
+    def disconnect(self) -> None:
+        if self._ia is not None:
+            self._ia.stop()
+            self._ia.destroy()
+            self._ia = None
+        if self._h is not None:
+            self._h.reset()
+            self._h = None
+
+
+def make_camera(cfg: RealConfig, clock: Any = None) -> FolderCamera | OpenCVCamera | \
+        HarvestersCamera:
+    """The camera named by ``[real] camera_kind`` / ``camera_source`` (not connected yet)."""
+    if not cfg.camera_source:
+        raise DriverError(f"camera: real.camera_source is empty (a folder, a device index or "
+                          f"video, or a .cti file for camera_kind '{cfg.camera_kind}')")
+    if cfg.camera_kind == "folder":
+        return FolderCamera(cfg.camera_source, loop=cfg.camera_loop, clock=clock)
+    if cfg.camera_kind == "opencv":
+        return OpenCVCamera(cfg.camera_source, clock=clock)
+    return HarvestersCamera(cfg.camera_source, cfg.camera_device, cfg.camera_timeout_s,
+                            clock=clock)

@@ -1,0 +1,252 @@
+"""Camera drivers: mono8 conversion rules, folder replay, OpenCV VideoCapture, GenICam on a fake."""
+import importlib.util
+from types import SimpleNamespace
+
+import cv2
+import numpy as np
+import pytest
+
+from bt_grasp.config import RealConfig
+from bt_grasp.drivers.mock import ManualClock
+from bt_grasp.drivers.real.camera import (FolderCamera, HarvestersCamera, OpenCVCamera,
+                                          make_camera, to_mono8)
+from bt_grasp.errors import DriverError
+
+JPEG_ATOL = 4  # grey levels: MJPG is lossy, flat frames stay within a few levels
+
+
+# ----------------------------------------------------------------- conversion rules
+def test_to_mono8_keeps_mono8_and_scales_16_bit_to_full_range():
+    m = np.arange(12, dtype=np.uint8).reshape(3, 4)
+    assert to_mono8(m) is not None and np.array_equal(to_mono8(m), m)
+    w = np.array([[0, 32768, 65535]], dtype=np.uint16)
+    assert to_mono8(w).tolist() == [[0, 128, 255]]
+    twelve = np.array([[0, 2048, 4095]], dtype=np.uint16)  # Mono12 in 16-bit words
+    assert to_mono8(twelve, bit_depth=12).tolist() == [[0, 128, 255]]
+
+
+def test_to_mono8_converts_colour_by_luminance_and_squeezes_one_channel():
+    bgr = np.zeros((2, 2, 3), np.uint8)
+    bgr[..., 2] = 200  # pure red in OpenCV's BGR order
+    assert to_mono8(bgr)[0, 0] == round(0.299 * 200)
+    bgra = np.dstack([bgr, np.full((2, 2), 255, np.uint8)])
+    assert np.array_equal(to_mono8(bgra), to_mono8(bgr))
+    one = np.full((2, 3, 1), 7, np.uint8)
+    assert to_mono8(one).shape == (2, 3)
+
+
+def test_to_mono8_refuses_what_it_cannot_convert():
+    with pytest.raises(DriverError, match="float32"):
+        to_mono8(np.zeros((2, 2), np.float32))
+    with pytest.raises(DriverError, match="shape"):
+        to_mono8(np.zeros((2, 2, 2), np.uint8))
+
+
+# ----------------------------------------------------------------- folder replay
+def _write_folder(tmp_path):
+    cv2.imwrite(str(tmp_path / "b_002.png"), np.full((4, 6), 20, np.uint8))
+    cv2.imwrite(str(tmp_path / "a_001.png"), np.full((4, 6), 10, np.uint8))
+    colour = np.zeros((4, 6, 3), np.uint8)
+    colour[..., 1] = 100  # green
+    cv2.imwrite(str(tmp_path / "c_003.png"), colour)
+    cv2.imwrite(str(tmp_path / "d_004.png"), np.full((4, 6), 65535, np.uint16))
+    (tmp_path / "notes.txt").write_text("not an image")
+    return tmp_path
+
+
+def test_folder_replay_hands_out_sorted_files_as_mono8_frames(tmp_path):
+    clock = ManualClock()
+    cam = FolderCamera(_write_folder(tmp_path), clock=clock)
+    cam.connect()
+    assert [p.name for p in cam.files] == ["a_001.png", "b_002.png", "c_003.png", "d_004.png"]
+    values, seqs = [], []
+    for _ in range(4):
+        f = cam.grab()
+        clock.sleep(0.1)
+        assert f.image.dtype == np.uint8 and f.image.shape == (4, 6)
+        values.append(int(f.image[0, 0]))
+        seqs.append((f.seq, round(f.stamp_s, 6)))
+    assert values == [10, 20, round(0.587 * 100), 255]
+    assert seqs == [(1, 0.0), (2, 0.1), (3, 0.2), (4, 0.3)]
+    assert cam.grab() is None and cam.last_error == "end of the image folder"
+
+
+def test_folder_replay_loops_when_asked_and_drops_unreadable_files(tmp_path):
+    cv2.imwrite(str(tmp_path / "1.png"), np.full((2, 2), 5, np.uint8))
+    (tmp_path / "2.png").write_bytes(b"this is not a PNG")
+    cam = FolderCamera(tmp_path, loop=True)
+    cam.connect()
+    got = [cam.grab() for _ in range(4)]
+    assert [None if f is None else int(f.image[0, 0]) for f in got] == [5, None, 5, None]
+    assert cam.dropped == 2 and "2.png" in cam.last_error
+
+
+def test_folder_replay_refuses_missing_or_empty_folders(tmp_path):
+    with pytest.raises(DriverError, match="does not exist"):
+        FolderCamera(tmp_path / "nope").connect()
+    with pytest.raises(DriverError, match="no images"):
+        FolderCamera(tmp_path).connect()
+    with pytest.raises(DriverError, match="not connected"):
+        FolderCamera(tmp_path).grab()
+
+
+# ----------------------------------------------------------------- OpenCV VideoCapture
+def test_videocapture_reads_a_video_file_as_mono8_frames(tmp_path):
+    path = tmp_path / "belt.avi"
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 10.0, (64, 48))
+    if not writer.isOpened():
+        pytest.skip("this OpenCV build has no MJPG writer")
+    levels = [30, 90, 150, 210]
+    for v in levels:
+        writer.write(np.full((48, 64, 3), v, np.uint8))
+    writer.release()
+    cam = OpenCVCamera(str(path), clock=ManualClock())
+    cam.connect()
+    frames = [cam.grab() for _ in range(len(levels))]
+    if frames[0] is None:
+        pytest.skip("this OpenCV build cannot decode MJPG")
+    for f, v in zip(frames, levels):
+        assert f.image.dtype == np.uint8 and f.image.shape == (48, 64)
+        assert abs(float(f.image.mean()) - v) <= JPEG_ATOL
+    assert cam.grab() is None and cam.dropped == 1
+    cam.disconnect()
+
+
+def test_videocapture_refuses_a_source_it_cannot_open(tmp_path):
+    with pytest.raises(DriverError, match="cannot open"):
+        OpenCVCamera(str(tmp_path / "missing.avi")).connect()
+
+
+def test_videocapture_device_index_asks_for_the_newest_frame_only():
+    class Cap:
+        def __init__(self, source):
+            self.source, self.props = source, {}
+
+        def isOpened(self):  # noqa: N802 - OpenCV's name
+            return True
+
+        def set(self, prop, value):
+            self.props[prop] = value
+            return True
+
+        def read(self):
+            return True, np.zeros((2, 2, 3), np.uint8)
+
+        def release(self):
+            pass
+
+    caps = []
+    cam = OpenCVCamera("0", capture_factory=lambda s: caps.append(Cap(s)) or caps[-1])
+    cam.connect()
+    assert caps[0].source == 0 and caps[0].props == {cv2.CAP_PROP_BUFFERSIZE: 1}
+    assert cam.grab().image.shape == (2, 2)
+
+
+# ----------------------------------------------------------------- GenICam (fake harvesters)
+class _FakeBuffer:
+    """Mirrors harvesters.core.Buffer: a context manager with payload.components[0]."""
+
+    def __init__(self, image):
+        comp = SimpleNamespace(data=image.reshape(-1), height=image.shape[0],
+                               width=image.shape[1])
+        self.payload = SimpleNamespace(components=[comp])
+        self.queued = False
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.queued = True
+
+
+class _FakeHarvestersCore:
+    """Stands for harvesters.core: Harvester().add_file/update/device_info_list/create/reset,
+    ImageAcquirer.remote_device.node_map/start/try_fetch/stop/destroy."""
+
+    def __init__(self, frames, devices=("SN1",)):
+        core = self
+        self.frames = list(frames)
+        self.devices = list(devices)
+        self.log = []
+
+        class Acquirer:
+            def __init__(self):
+                self.remote_device = SimpleNamespace(node_map=SimpleNamespace(
+                    PixelFormat=SimpleNamespace(value="Mono12", symbolics=("Mono8", "Mono12"))))
+
+            def start(self):
+                core.log.append("start")
+
+            def try_fetch(self, timeout):
+                core.log.append(("try_fetch", timeout))
+                return _FakeBuffer(core.frames.pop(0)) if core.frames else None
+
+            def stop(self):
+                core.log.append("stop")
+
+            def destroy(self):
+                core.log.append("destroy")
+
+        class Harvester:
+            def __init__(self):
+                self.device_info_list = []
+
+            def add_file(self, path):
+                core.log.append(("add_file", path))
+
+            def update(self):
+                self.device_info_list = [SimpleNamespace(serial_number=s) for s in core.devices]
+
+            def create(self, key):
+                core.log.append(("create", key))
+                core.acquirer = Acquirer()
+                return core.acquirer
+
+            def reset(self):
+                core.log.append("reset")
+
+        self.Harvester = Harvester
+
+
+def test_genicam_camera_sets_mono8_and_fetches_with_a_timeout(tmp_path):
+    cti = tmp_path / "producer.cti"
+    cti.write_bytes(b"")
+    core = _FakeHarvestersCore([np.full((3, 5), 77, np.uint8)])
+    cam = HarvestersCamera(str(cti), serial_number="SN1", timeout_s=0.25, module=core)
+    cam.connect()
+    assert core.acquirer.remote_device.node_map.PixelFormat.value == "Mono8"
+    assert ("create", {"serial_number": "SN1"}) in core.log
+    f = cam.grab()
+    assert f.image.shape == (3, 5) and f.image.dtype == np.uint8 and f.image[0, 0] == 77
+    assert cam.grab() is None and "0.25 s" in cam.last_error  # timeout: a dropped frame
+    assert ("try_fetch", 0.25) in core.log
+    cam.disconnect()
+    assert core.log[-3:] == ["stop", "destroy", "reset"]
+
+
+def test_genicam_camera_refuses_missing_producer_or_device(tmp_path):
+    core = _FakeHarvestersCore([], devices=())
+    with pytest.raises(DriverError, match="not found"):
+        HarvestersCamera(str(tmp_path / "x.cti"), module=core).connect()
+    cti = tmp_path / "p.cti"
+    cti.write_bytes(b"")
+    with pytest.raises(DriverError, match="no GenICam device"):
+        HarvestersCamera(str(cti), module=core).connect()
+
+
+@pytest.mark.skipif(importlib.util.find_spec("harvesters") is not None,
+                    reason="harvesters is installed: the missing-extra message cannot show")
+def test_genicam_without_harvesters_names_the_extra(tmp_path):
+    with pytest.raises(DriverError, match=r"bt-grasp\[genicam\]"):
+        HarvestersCamera(str(tmp_path / "p.cti")).connect()
+
+
+# ----------------------------------------------------------------- from the config
+def test_make_camera_follows_the_config(tmp_path):
+    assert isinstance(make_camera(RealConfig(camera_source=str(tmp_path))), FolderCamera)
+    assert isinstance(make_camera(RealConfig(camera_kind="opencv", camera_source="0")),
+                      OpenCVCamera)
+    assert isinstance(make_camera(RealConfig(camera_kind="genicam", camera_source="a.cti")),
+                      HarvestersCamera)
+    with pytest.raises(DriverError, match="camera_source is empty"):
+        make_camera(RealConfig())
