@@ -1,0 +1,174 @@
+"""``bt-grasp run``: pick and place with the behaviour tree, on the simulated cell by default.
+
+``bt-grasp run [--cell sim|real] [--config FILE] [--objects NAMES] [--picks N] [--seed S]
+[--faults NAME=P,...] [--render live|none] [--log TICKS.jsonl] [--record OUTCOMES.csv]
+[--summary SUMMARY.json] [--model MODEL] [--method novel|baseline]``
+
+With no arguments: the simulated cell, a mixed set of objects on the belt, one pick each,
+a line per pick on stderr and the summary on stdout. ``--summary`` writes exactly
+``{"picks", "succeeded", "failures": {cause: count}, "cycle_s_median", "false_successes"}``
+(cycle times in the cell's clock: simulated seconds on the sim; ``false_successes`` is the
+number of picks the tree called done whose object is not in the bin, by the simulation's
+ground truth, and null on a real cell). Ctrl-C stops the arm and exits (status 130) after
+writing what was done so far.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from bt_grasp.config import CellConfig, load_config, parse_faults
+from bt_grasp.errors import InputError
+
+METHODS = ("novel", "baseline")
+CELLS = ("sim", "real")
+# The default mix: simple and complex objects (thesis 5.1), in the belt areas the arm reaches
+# well (area 1, at the far end, is where the thesis's IK failures are; ask for it by name).
+DEFAULT_OBJECTS = (("sponge", 3), ("tennis_ball", 4), ("banana", 2), ("wood_block", 4), ("o_shape", 3))
+EXIT_INTERRUPTED = 130
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("run", help="pick and place with the behaviour tree (simulated cell by default)",
+                       description=__doc__.split("\n\n")[0])
+    p.add_argument("--cell", choices=CELLS, default="sim", help="sim (default) or real")
+    p.add_argument("--config", metavar="FILE", default=None, help="cell config (TOML)")
+    p.add_argument("--objects", metavar="NAMES", default=None,
+                   help="sim: comma-separated objects, each NAME or NAME:AREA (area 1-4, 1 at the "
+                        "belt's far end); default: " + ",".join(f"{n}:{a}" for n, a in DEFAULT_OBJECTS))
+    p.add_argument("--picks", metavar="N", type=int, default=None,
+                   help="attempts to make (default: one per object; the sim run ends when the belt is empty)")
+    p.add_argument("--seed", metavar="S", type=int, default=0, help="seed for placement and faults")
+    p.add_argument("--faults", metavar="NAME=P,...", default="",
+                   help="sim: inject faults with these probabilities (gripper_no_close, "
+                        "taxel_dropout, camera_drop, arm_reflex, slip)")
+    p.add_argument("--render", choices=("none", "live"), default="none",
+                   help="live: the tree with statuses, redrawn in place on stdout")
+    p.add_argument("--log", metavar="TICKS.jsonl", default=None, help="one JSON line per tick")
+    p.add_argument("--record", metavar="OUTCOMES.csv", default=None,
+                   help="append one row per attempt (flushed as it ends)")
+    p.add_argument("--summary", metavar="SUMMARY.json", default=None, help="write the summary JSON")
+    p.add_argument("--model", metavar="MODEL", default=None,
+                   help="stability model file for the gate (default: stability.model_path or the bundled one)")
+    p.add_argument("--method", choices=METHODS, default="novel", help="grasp planner (default novel)")
+    p.set_defaults(func=run)
+
+
+def parse_objects(text: str | None, n_areas: int) -> list[tuple[str, int]]:
+    """``NAME[:AREA],...`` -> (name, area) pairs; without an area the defaults' cycle is used."""
+    if text is None:
+        return list(DEFAULT_OBJECTS)
+    from bt_grasp.drivers.sim.objects import OBJECT_NAMES
+
+    out = []
+    items = [s.strip() for s in text.split(",") if s.strip()]
+    if not items:
+        raise InputError("--objects: no object named")
+    for i, item in enumerate(items):
+        name, sep, area_text = item.partition(":")
+        name = name.strip()
+        if name not in OBJECT_NAMES:
+            raise InputError(f"--objects: unknown object '{name}' (valid: {', '.join(OBJECT_NAMES)})")
+        if sep:
+            try:
+                area = int(area_text)
+            except ValueError:
+                raise InputError(f"--objects: area '{area_text}' of {name} is not an integer") from None
+            if not 1 <= area <= n_areas:
+                raise InputError(f"--objects: area {area} of {name} must be in 1..{n_areas}")
+        else:
+            area = DEFAULT_OBJECTS[i % len(DEFAULT_OBJECTS)][1]
+        out.append((name, area))
+    return out
+
+
+def build_config(args: argparse.Namespace) -> CellConfig:
+    cfg = load_config(args.config)
+    if args.faults:
+        faults = parse_faults(args.faults)
+        if faults:
+            cfg = cfg.with_section("faults", **faults)
+    return cfg
+
+
+def open_cell(kind: str, cfg: CellConfig, seed: int) -> Any:
+    """A connected cell's drivers (the sim by default); the caller disconnects ``.owner``."""
+    if kind == "sim":
+        from bt_grasp.drivers.sim.cell import SimCell
+
+        sim = SimCell(cfg, seed=seed)
+        sim.connect()
+        return sim, sim.as_cell()
+    try:
+        from bt_grasp.drivers.real import make_real_cell  # type: ignore[attr-defined]
+    except ImportError:
+        raise InputError("--cell real: this build has no real-cell factory "
+                         "(bt_grasp.drivers.real.make_real_cell)") from None
+    owner = make_real_cell(cfg)
+    owner.connect()
+    return owner, owner.as_cell()
+
+
+def run(args: argparse.Namespace) -> int:
+    from bt_grasp.records import RecordWriter
+    from bt_grasp.stability import load_model
+    from bt_grasp.trees.runner import run_session
+
+    if args.picks is not None and args.picks < 1:
+        raise InputError(f"--picks: must be >= 1, got {args.picks}")
+    cfg = build_config(args)
+    if args.cell == "real" and (args.objects or args.faults):
+        raise InputError("--objects and --faults are for the simulated cell")
+    spawn = parse_objects(args.objects, len(cfg.sim.area_x_ranges_m)) if args.cell == "sim" else None
+    picks = args.picks if args.picks is not None else (len(spawn) if spawn else 1)
+    model = load_model(args.model if args.model is not None else cfg.stability.model_path)
+    writer = RecordWriter(args.record) if args.record else None
+    log = _open_out(args.log, "--log") if args.log else None
+    t0 = time.perf_counter()
+    owner, cell = open_cell(args.cell, cfg, args.seed)
+    try:
+        summary = run_session(cell, cfg, picks=picks, method=args.method, model=model, seed=args.seed,
+                              spawn=spawn, on_attempt=writer, tick_log=log, render=args.render,
+                              progress=sys.stderr)
+    finally:
+        owner.disconnect()
+        if writer is not None:
+            writer.close()
+        if log is not None:
+            log.close()
+    wall = time.perf_counter() - t0
+    print(format_summary(summary, wall))
+    if args.summary:
+        out = _open_out(args.summary, "--summary")
+        with out:
+            json.dump(summary.to_json(), out, indent=2)
+            out.write("\n")
+    if summary.stopped.startswith("interrupted"):
+        return EXIT_INTERRUPTED
+    return 0
+
+
+def _open_out(path: str, flag: str):
+    try:
+        return Path(path).open("w", encoding="utf-8")
+    except OSError as exc:
+        raise InputError(f"{flag} {path}: cannot write ({exc.strerror})") from None
+
+
+def format_summary(summary: Any, wall_s: float) -> str:
+    rate = f" ({100.0 * summary.succeeded / summary.picks:.0f}%)" if summary.picks else ""
+    failures = ", ".join(f"{c} {n}" for c, n in summary.failures.items()) or "none"
+    cycle = "-" if summary.cycle_s_median is None else f"{summary.cycle_s_median:.2f} s"
+    false = "n/a (no ground truth)" if summary.false_successes is None else str(summary.false_successes)
+    lines = [f"picks {summary.picks}, succeeded {summary.succeeded}{rate}",
+             f"failures: {failures}",
+             f"cycle time (median, cell clock): {cycle}",
+             f"false successes: {false}",
+             f"wall time: {wall_s:.1f} s, ticks: {summary.ticks}"]
+    if summary.stopped:
+        lines.append(f"stopped: {summary.stopped}")
+    return "\n".join(lines)

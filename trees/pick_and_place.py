@@ -1,0 +1,180 @@
+"""The pick-and-place tree: one tick of the root per control period, one root run per attempt.
+
+Shape (recoveries are the later children of Selectors, in the order they are tried)::
+
+    Pick and place                          Sequence (memory): one attempt
+      Start attempt
+      Attempt                               Selector (no memory)
+        Guarded pick                        Sequence (no memory): the guard runs every tick
+          Safe?                             driver faults, external stop -> halt at once
+          Pick or skip                      Selector (memory)
+            Re-perceive if lost             RetryOnLostObject (cause "slip" only)
+              Pick object                   Sequence (memory): the normal path
+                Ready pose, Open gripper
+                Acquire grasp               Selector (memory)
+                  Best grasp                Confirm grasp (15 hits) -> Stability gate -> Plan approach
+                  Equivalent yaw / seeds    (IK failed) -> Plan approach (recovery)
+                  Next-best grasp           Retry over the candidates -> gate -> plan
+                  Advance conveyor          advance, re-perceive, gate, plan
+                Approach, Descend
+                Grip                        Selector (memory)
+                  Close and check
+                  Re-close                  Retry: open, back off, re-descend, close, check
+                  Give up on the gripper    open, flag "gripper"
+                Lift (contact re-checked), Place (contact watched, open at the bin)
+                Mark success
+            Skip object                     open, retreat, say why (cause of the last failure)
+        Arm fault recovery                  stop, recover, open, retreat, clear the latch
+      Record outcome
+
+A failed pick is never a success: only Mark success, after Lift and Place, decides "success".
+"""
+from __future__ import annotations
+
+import py_trees
+from py_trees.decorators import FailureIsSuccess
+from py_trees.composites import Selector, Sequence
+
+from bt_grasp.behaviours.base import CAUSE_GRIPPER, CAUSE_IK, CAUSE_OTHER
+from bt_grasp.behaviours.conveyor import AdvanceConveyor
+from bt_grasp.behaviours.gate import StabilityGate
+from bt_grasp.behaviours.gripper import CloseGripper, OpenGripper, TactileCheck
+from bt_grasp.behaviours.motion import Lift, Move, MoveToPose, MoveVertical, Place, PlanApproach
+from bt_grasp.behaviours.outcome import (CauseIs, GiveUp, MarkFailure, MarkSuccess, RecordOutcome,
+                                         RetryOnLostObject, SkipObject, StartAttempt)
+from bt_grasp.behaviours.perception import ConsistencyCheck, NextBestGrasp, Perceive
+from bt_grasp.behaviours.safety import ClearFault, FaultLatched, NotStopped, RecoverArm, SafetyGuard, StopArm
+from bt_grasp.behaviours.timing import ClockTimeout
+from bt_grasp.config import CellConfig
+from bt_grasp.scene import METHODS
+
+
+def _timed(child: py_trees.behaviour.Behaviour, cfg: CellConfig, duration_s: float | None = None,
+           cause: str = CAUSE_OTHER) -> ClockTimeout:
+    d = cfg.motion.motion_timeout_s if duration_s is None else duration_s
+    return ClockTimeout(f"{child.name} (<= {d:g} s)", child, cfg, d, cause)
+
+
+def _open(name: str, cfg: CellConfig) -> ClockTimeout:
+    return _timed(OpenGripper(name, cfg), cfg, cfg.gripper.close_timeout_s, CAUSE_GRIPPER)
+
+
+def _close(name: str, cfg: CellConfig) -> ClockTimeout:
+    return _timed(CloseGripper(name, cfg), cfg, cfg.gripper.close_timeout_s, CAUSE_GRIPPER)
+
+
+def _confirm(name: str, cfg: CellConfig, method: str) -> ConsistencyCheck:
+    return ConsistencyCheck(name, Perceive("Perceive", cfg, method), cfg)
+
+
+def _retreat(name: str, cfg: CellConfig) -> Sequence:
+    """Up to the approach height if below it, then the ready pose: the safe pose."""
+    return Sequence(name, memory=True, children=[
+        _timed(MoveVertical("Lift clear", cfg, "clear"), cfg),
+        _timed(MoveToPose("Ready pose", cfg), cfg),
+    ])
+
+
+def acquire_grasp(cfg: CellConfig, method: str) -> Selector:
+    """A confirmed, stable, reachable grasp, with the IK and gate recoveries in order."""
+    best = Sequence("Best grasp", memory=True, children=[
+        _confirm("Confirm grasp", cfg, method),
+        StabilityGate("Stability gate", cfg),
+        PlanApproach("Plan approach", cfg),
+    ])
+    other_yaw = Sequence("Equivalent yaw / other seeds", memory=True, children=[
+        CauseIs("IK failed?", cfg, CAUSE_IK),
+        PlanApproach("Plan approach (yaw + pi, restarts)", cfg, recovery=True),
+    ])
+    tries = max(cfg.grasp.top_k - 1, 1)
+    next_best = py_trees.decorators.Retry(f"Next-best grasp (<= {tries})", Sequence(
+        "Try the next candidate", memory=True, children=[
+            NextBestGrasp("Next candidate", cfg),
+            StabilityGate("Stability gate", cfg),
+            PlanApproach("Plan approach", cfg, recovery=True),
+        ]), num_failures=tries)
+    conveyor = Sequence("Advance conveyor and re-perceive", memory=True, children=[
+        _timed(AdvanceConveyor("Advance conveyor", cfg), cfg),
+        _confirm("Confirm grasp", cfg, method),
+        StabilityGate("Stability gate", cfg),
+        PlanApproach("Plan approach", cfg, recovery=True),
+    ])
+    return Selector("Acquire grasp", memory=True, children=[best, other_yaw, next_best, conveyor])
+
+
+def grip(cfg: CellConfig) -> Selector:
+    """Close and verify by touch; on no contact: open, back off, re-close, then give up."""
+    first = Sequence("Close and check", memory=True, children=[
+        _close("Close gripper", cfg),
+        TactileCheck("Tactile check", cfg),
+    ])
+    retries = cfg.gripper.max_close_retries
+    children: list[py_trees.behaviour.Behaviour] = [first]
+    if retries > 0:
+        children.append(py_trees.decorators.Retry(f"Re-close (<= {retries})", Sequence(
+            "Open, back off, re-close", memory=True, children=[
+                _open("Open gripper", cfg),
+                _timed(MoveVertical("Back off", cfg, "back_off"), cfg),
+                _timed(MoveVertical("Re-descend", cfg, "grasp"), cfg),
+                _close("Close gripper", cfg),
+                TactileCheck("Tactile check", cfg),
+            ]), num_failures=retries))
+    children.append(Sequence("Give up on the gripper", memory=True, children=[
+        _open("Open gripper", cfg),
+        GiveUp("Flag gripper failure", cfg, CAUSE_GRIPPER,
+               f"no contact after {retries + 1} close(s)"),
+    ]))
+    return Selector("Grip", memory=True, children=children)
+
+
+def pick_object(cfg: CellConfig, method: str) -> Sequence:
+    return Sequence("Pick object", memory=True, children=[
+        _timed(MoveToPose("Ready pose", cfg), cfg),
+        _open("Open gripper", cfg),
+        acquire_grasp(cfg, method),
+        _timed(Move("Approach", cfg, "approach"), cfg),
+        _timed(MoveVertical("Descend", cfg, "grasp"), cfg),
+        grip(cfg),
+        _timed(Lift("Lift", cfg), cfg),
+        _timed(Place("Place", cfg), cfg),
+        MarkSuccess("Mark success", cfg),
+    ])
+
+
+def arm_fault_recovery(cfg: CellConfig) -> Sequence:
+    return Sequence("Arm fault recovery", memory=True, children=[
+        NotStopped("Not stopped?", cfg),
+        FaultLatched("Fault latched?", cfg),
+        MarkFailure("Mark failure (fault)", cfg, cause=CAUSE_OTHER),
+        StopArm("Stop arm", cfg),
+        RecoverArm("Recover arm", cfg),
+        _open("Open gripper", cfg),
+        _retreat("Retreat to the safe pose", cfg),
+        ClearFault("Clear fault", cfg),
+    ])
+
+
+def create_root(cfg: CellConfig, method: str = "novel") -> py_trees.behaviour.Behaviour:
+    """The whole tree for one attempt; builds nothing that touches hardware (render anywhere)."""
+    if method not in METHODS:
+        raise ValueError(f"create_root: method must be one of {METHODS}, got {method!r}")
+    pick_or_skip = Selector("Pick or skip", memory=True, children=[
+        RetryOnLostObject("Re-perceive if lost", pick_object(cfg, method), cfg),
+        # The skip must always decide the attempt: a failed open or retreat here is noted in
+        # the display and left to the next attempt's ready pose.
+        Sequence("Skip object", memory=True, children=[
+            FailureIsSuccess("Open (best effort)", _open("Open gripper", cfg)),
+            FailureIsSuccess("Retreat (best effort)", _retreat("Retreat", cfg)),
+            SkipObject("Skip and say why", cfg),
+        ]),
+    ])
+    guarded = Sequence("Guarded pick", memory=False, children=[
+        SafetyGuard("Safe?", cfg),
+        pick_or_skip,
+    ])
+    attempt = Selector("Attempt", memory=False, children=[guarded, arm_fault_recovery(cfg)])
+    return Sequence("Pick and place", memory=True, children=[
+        StartAttempt("Start attempt", cfg),
+        attempt,
+        RecordOutcome("Record outcome", cfg, method),
+    ])

@@ -1,0 +1,246 @@
+"""Run pick-and-place attempts on a cell: tick the tree, log, render, count, summarise.
+
+One attempt is one run of the root (``create_root``) from StartAttempt to RecordOutcome. The
+runner ticks it every ``tree.tick_period_s`` of the cell's clock (``clock.sleep`` steps the
+physics in the simulation), so every timeout is in cell time. On the simulated cell the
+ground truth is the judge: an attempt the tree called a success whose object did not reach
+the bin is a *false success* (the tree is built so that there are none; the count proves it).
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import statistics
+import sys
+from collections import Counter
+from dataclasses import dataclass, field
+from typing import IO, Any, Callable
+
+import py_trees
+from py_trees.common import Status
+
+from bt_grasp.behaviours import keys
+from bt_grasp.behaviours.motion import make_solvers
+from bt_grasp.behaviours.outcome import RESULT_FAILURE
+from bt_grasp.config import CellConfig
+from bt_grasp.drivers.protocols import Cell
+from bt_grasp.errors import BtGraspError
+from bt_grasp.records import FAILURE_CAUSES, AttemptRecord
+from bt_grasp.trees.pick_and_place import create_root
+from bt_grasp.trees.render import LiveView, TickLog
+
+RENDER_MODES = ("none", "live")
+
+
+class CellNeedsOperator(BtGraspError):
+    """The tree could not bring the cell back to a safe state by itself."""
+
+
+@dataclass(frozen=True)
+class RunSummary:
+    """What a session did. :meth:`to_json` is the ``--summary`` file (exactly five keys)."""
+
+    picks: int  # attempts made
+    succeeded: int
+    failures: dict[str, int]  # cause -> count
+    cycle_s_median: float | None  # median attempt duration, cell clock
+    false_successes: int | None  # None when there is no ground truth (a real cell)
+    records: tuple[AttemptRecord, ...] = ()
+    cycle_s: tuple[float, ...] = ()
+    ticks: int = 0
+    stopped: str = ""  # why the session ended early ("" when it made every pick)
+
+    def to_json(self) -> dict[str, Any]:
+        return {"picks": self.picks, "succeeded": self.succeeded, "failures": dict(self.failures),
+                "cycle_s_median": self.cycle_s_median, "false_successes": self.false_successes}
+
+
+@dataclass
+class _Session:
+    records: list[AttemptRecord] = field(default_factory=list)
+    cycles: list[float] = field(default_factory=list)
+    false_successes: int = 0
+    ticks: int = 0
+    stopped: str = ""
+
+
+def _sim_of(cell: Cell) -> Any:
+    return cell.extras.get("sim") if cell.extras else None
+
+
+def _object_namer(sim: Any) -> Callable[[float, float], tuple[str, int | None]] | None:
+    """The nearest object on the belt to a grasp (sim only): its name and belt area."""
+    if sim is None:
+        return None
+
+    def describe(x_m: float, y_m: float) -> tuple[str, int | None]:
+        on_belt = [o for o in sim.ground_truth() if not o.in_bin]
+        if not on_belt:
+            return "", None
+        o = min(on_belt, key=lambda o: math.hypot(o.x_m - x_m, o.y_m - y_m))
+        return o.name, o.area
+
+    return describe
+
+
+def _in_bin(sim: Any) -> int:
+    return sum(1 for o in sim.ground_truth() if o.in_bin)
+
+
+def _on_belt(sim: Any) -> int:
+    return sum(1 for o in sim.ground_truth() if o.on_belt)
+
+
+def run_session(cell: Cell, cfg: CellConfig, *, picks: int, method: str = "novel", model: Any = None,
+                seed: int = 0, spawn: list[tuple[str, int]] | None = None,
+                on_attempt: Callable[[AttemptRecord], None] | None = None,
+                tick_log: IO[str] | None = None, render: str = "none",
+                progress: IO[str] | None = None, render_stream: IO[str] | None = None,
+                solvers: dict[str, Any] | None = None) -> RunSummary:
+    """Make up to ``picks`` attempts on a connected cell and summarise them.
+
+    ``spawn`` (simulated cell only) puts those (name, area) objects on the belt first, placed
+    with ``seed``. ``on_attempt`` gets each record as soon as the attempt ends (a RecordWriter
+    flushes it). ``tick_log``: a text stream for the JSON-lines log. ``render="live"`` redraws
+    the tree in place on ``render_stream`` (default stdout). ``progress`` gets one line per
+    attempt. On the simulated cell the session ends early once the belt is empty. Ctrl-C
+    (KeyboardInterrupt) stops the tree and the arm and ends the session: the summary's
+    ``stopped`` says so.
+    """
+    if picks < 0:
+        raise ValueError(f"picks must be >= 0, got {picks}")
+    if render not in RENDER_MODES:
+        raise ValueError(f"render must be one of {RENDER_MODES}, got {render!r}")
+    if model is None:
+        from bt_grasp.stability import default_model
+        model = default_model()
+    sim = _sim_of(cell)
+    if spawn:
+        if sim is None:
+            raise ValueError("spawn needs the simulated cell")
+        sim.spawn(list(spawn), seed=seed)
+
+    py_trees.blackboard.Blackboard.clear()
+    root = create_root(cfg, method)
+    tree = py_trees.trees.BehaviourTree(root)
+    state = _Session()
+
+    def record(rec: AttemptRecord) -> None:
+        state.records.append(rec)
+        if on_attempt is not None:
+            on_attempt(rec)
+
+    tree.setup(cell=cell, model=model, on_attempt=record, describe_object=_object_namer(sim),
+               **(solvers if solvers is not None else make_solvers(cfg)))
+    bb = py_trees.blackboard.Client(name="runner")
+    for key in (keys.CELL_STOP, keys.OUTCOME_RESULT, keys.OUTCOME_STARTED, keys.OUTCOME_CAUSE,
+                keys.OUTCOME_REASON, keys.OUTCOME_RECORD):
+        bb.register_key(key=key, access=py_trees.common.Access.WRITE)
+    bb.set(keys.CELL_STOP, False)
+    log = TickLog(tick_log, root) if tick_log is not None else None
+    view = LiveView(render_stream or sys.stdout) if render == "live" else None
+
+    try:
+        for attempt in range(1, picks + 1):
+            if sim is not None and _on_belt(sim) == 0:
+                state.stopped = "the belt is empty"
+                break
+            in_bin_before = _in_bin(sim) if sim is not None else 0
+            status = _run_attempt(tree, cell, cfg, attempt, state, log, view)
+            started = bb.get(keys.OUTCOME_STARTED)
+            cycle = cell.clock.now_s() - started
+            if status == Status.FAILURE:
+                # The tree could not recover by itself (or an external stop): record the
+                # attempt as a failure and stop the session.
+                rec = _fallback_record(bb, cell, method)
+                record(rec)
+                state.cycles.append(cycle)
+                state.stopped = f"attempt {attempt}: {bb.get(keys.OUTCOME_REASON) or 'tree failed'}"
+                _report(progress, attempt, picks, rec, cycle, bb.get(keys.OUTCOME_REASON))
+                break
+            rec = state.records[-1]
+            state.cycles.append(cycle)
+            if sim is not None and rec.succeeded and _in_bin(sim) <= in_bin_before:
+                state.false_successes += 1
+            _report(progress, attempt, picks, rec, cycle, bb.get(keys.OUTCOME_REASON))
+    except KeyboardInterrupt:
+        # Ctrl-C: the external stop. Preempt the tree (each running behaviour stops what it
+        # started), stop the drivers, and report what was done.
+        bb.set(keys.CELL_STOP, True)
+        halt(tree, cell)
+        state.stopped = "interrupted (Ctrl-C): arm stopped"
+    finally:
+        if view is not None:
+            view.draw(root, "final", force=True)
+    return _summary(state, sim is not None)
+
+
+def halt(tree: py_trees.trees.BehaviourTree, cell: Cell) -> None:
+    """Preempt the whole tree (each running behaviour stops what it started), then make sure."""
+    tree.root.stop(Status.INVALID)
+    cell.arm.stop()
+    cell.gripper.stop()
+    if cell.conveyor is not None:
+        cell.conveyor.stop()
+
+
+def _run_attempt(tree: py_trees.trees.BehaviourTree, cell: Cell, cfg: CellConfig, attempt: int,
+                 state: _Session, log: TickLog | None, view: LiveView | None) -> Status:
+    period = cfg.tree.tick_period_s
+    while True:
+        tree.tick()
+        state.ticks += 1
+        if log is not None:
+            log.write_tick(attempt, cell.clock.now_s())
+        if view is not None:
+            view.draw(tree.root, f"attempt {attempt}  t {cell.clock.now_s():.2f} s")
+        status = tree.root.status
+        if status in (Status.SUCCESS, Status.FAILURE):
+            return status
+        cell.clock.sleep(period)
+
+
+def _fallback_record(bb: Any, cell: Cell, method: str) -> AttemptRecord:
+    from bt_grasp.behaviours.outcome import build_record
+
+    class _Reader:  # build_record reads through .get/.name/.cell
+        name = "runner"
+
+        def __init__(self) -> None:
+            self.cell = cell
+
+        def get(self, key: str, default: Any = None) -> Any:
+            storage = py_trees.blackboard.Blackboard.storage
+            return storage.get(key, default)
+
+    storage = py_trees.blackboard.Blackboard.storage
+    storage[keys.OUTCOME_RESULT] = RESULT_FAILURE
+    if storage.get(keys.OUTCOME_CAUSE) not in FAILURE_CAUSES:
+        storage[keys.OUTCOME_CAUSE] = "other"
+    return build_record(_Reader(), method)
+
+
+def _report(stream: IO[str] | None, attempt: int, picks: int, rec: AttemptRecord, cycle_s: float,
+            reason: str | None) -> None:
+    if stream is None:
+        return
+    what = rec.object or "object"
+    if rec.succeeded:
+        line = f"pick {attempt}/{picks}: {what}: success in {cycle_s:.1f} s"
+    else:
+        line = f"pick {attempt}/{picks}: {what}: failure ({rec.failure_cause}) in {cycle_s:.1f} s: {reason}"
+    stream.write(line + "\n")
+    stream.flush()
+
+
+def _summary(state: _Session, has_truth: bool) -> RunSummary:
+    records = tuple(state.records)
+    failures = Counter(r.failure_cause for r in records if not r.succeeded)
+    return RunSummary(picks=len(records), succeeded=sum(r.succeeded for r in records),
+                      failures={c: failures[c] for c in FAILURE_CAUSES if failures[c]},
+                      cycle_s_median=round(statistics.median(state.cycles), 3) if state.cycles else None,
+                      false_successes=state.false_successes if has_truth else None,
+                      records=records, cycle_s=tuple(state.cycles), ticks=state.ticks,
+                      stopped=state.stopped)
+
+
