@@ -23,6 +23,7 @@ COMMAND_MODULES = (
     "run",
     "tree",
     "replay",
+    "sim",
 )
 
 EXIT_USAGE = 2
