@@ -2,12 +2,54 @@
 
 The :class:`JointTrajectory` dataclass is the contract between the planner and the arm
 drivers: sampled at ``dt_s`` from ``t_s[0] == 0``.
+
+Two kinds of motion, both sampled at the driver's period (``1 / control_rate_hz``, 1 kHz for
+the real arm, or the ``dt_s`` a simulation asks for) and both checked sample by sample against
+the joint position, velocity and acceleration limits before they are handed out:
+
+- :func:`plan_joint_motion`: rest to rest in joint space, Ruckig's time-optimal jerk-limited
+  profile under the Panda's published limits scaled by the config. Phase synchronisation makes
+  it a straight line in joint space, so it never leaves the joint box its ends are in.
+- :func:`plan_vertical`: a straight vertical TCP segment (approach, descend, lift). IK
+  waypoints every ``cartesian_step_m`` along the line, each seeded by the previous one (the
+  same arm posture all the way), a C2 cubic spline q(s) through them over the path length s,
+  and a one-dimensional Ruckig profile s(t) from rest to rest. The arm does not stop at the
+  waypoints (Ruckig's own intermediate waypoints need its cloud service, and stopping at
+  each one would be slow); instead the limits of s are derived from the spline's derivatives
+  so that q' s', q'' s'^2 + q' s'' and q''' s'^3 + 3 q'' s' s'' + q' s''' stay inside the
+  joint limits. Straightness is verified, not assumed: the TCP of every sample is computed
+  by forward kinematics and must stay within ``path_tolerance_m`` of the line.
+
+:func:`plan_pick` chains current -> above the grasp (joint motion) -> descend -> lift;
+:func:`plan_place` moves to the release pose.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
+from scipy.interpolate import CubicSpline, PchipInterpolator
+
+from bt_grasp.config import KinematicsConfig, MotionConfig
+from bt_grasp.errors import PlanningError
+from bt_grasp.kinematics import IKSolver, equivalent_yaw, top_down_pose, wrap_angle
+from bt_grasp.robot_model import (PANDA_MAX_ACCELERATION_RAD_S2, PANDA_MAX_JERK_RAD_S3,
+                                  PANDA_MAX_VELOCITY_RAD_S)
+
+# Sampled limits are checked with this slack: Ruckig's profiles touch the limits exactly and
+# the samples carry round-off (relative 1e-9 of a limit is far below any physical meaning).
+LIMIT_RTOL = 1e-9
+# Spline derivative maxima are taken on this many points per waypoint interval; the sampled
+# check afterwards catches what the grid missed (the plan then retries with tighter limits).
+_DERIVATIVE_GRID_PER_SEGMENT = 16
+_LIMIT_RETRIES = 6
+_LIMIT_BACKOFF = 0.8
+
+
+class MotionError(PlanningError):
+    """A trajectory could not be computed (Ruckig refused the input, or a limit check failed)."""
 
 
 @dataclass(frozen=True)
@@ -43,3 +85,369 @@ class JointTrajectory:
         i = min(max(i, 0), len(self.t_s) - 2)
         a = (t - self.t_s[i]) / (self.t_s[i + 1] - self.t_s[i])
         return (1 - a) * self.q_rad[i] + a * self.q_rad[i + 1]
+
+
+@dataclass(frozen=True)
+class JointLimits:
+    """Joint limits a trajectory must keep (the Panda's published ones, scaled)."""
+
+    q_lower_rad: np.ndarray
+    q_upper_rad: np.ndarray
+    velocity_rad_s: np.ndarray
+    acceleration_rad_s2: np.ndarray
+    jerk_rad_s3: np.ndarray
+
+    @classmethod
+    def panda(cls, cfg: MotionConfig, q_lower_rad: np.ndarray | None = None,
+              q_upper_rad: np.ndarray | None = None) -> "JointLimits":
+        """The published limits times the config's scales; the position limits from the model
+        (the default: no position check, when the caller has no model at hand)."""
+        inf = np.full(7, np.inf)
+        return cls(q_lower_rad=-inf if q_lower_rad is None else np.asarray(q_lower_rad, float),
+                   q_upper_rad=inf if q_upper_rad is None else np.asarray(q_upper_rad, float),
+                   velocity_rad_s=PANDA_MAX_VELOCITY_RAD_S * cfg.velocity_scale,
+                   acceleration_rad_s2=PANDA_MAX_ACCELERATION_RAD_S2 * cfg.acceleration_scale,
+                   jerk_rad_s3=PANDA_MAX_JERK_RAD_S3 * cfg.jerk_scale)
+
+
+def limit_violations(traj: JointTrajectory, limits: JointLimits) -> list[str]:
+    """Every way the samples break the limits, one line each (empty: within the limits)."""
+    out = []
+    checks = (("position", traj.q_rad, limits.q_lower_rad, limits.q_upper_rad),
+              ("velocity", traj.dq_rad_s, -limits.velocity_rad_s, limits.velocity_rad_s),
+              ("acceleration", traj.ddq_rad_s2, -limits.acceleration_rad_s2,
+               limits.acceleration_rad_s2))
+    for name, values, lo, hi in checks:
+        slack_lo = np.where(np.isfinite(lo), np.abs(lo) * LIMIT_RTOL, 0.0)
+        slack_hi = np.where(np.isfinite(hi), np.abs(hi) * LIMIT_RTOL, 0.0)
+        bad = (values < lo - slack_lo) | (values > hi + slack_hi)
+        if not np.all(np.isfinite(values)):
+            out.append(f"{name}: non-finite samples")
+        for j in np.unique(np.nonzero(bad)[1]):
+            i = int(np.nonzero(bad[:, j])[0][0])
+            out.append(f"{name} of joint {j + 1} at t={traj.t_s[i]:.3f} s: {values[i, j]:.4f} "
+                       f"outside [{lo[j]:.4f}, {hi[j]:.4f}]")
+    return out
+
+
+# --------------------------------------------------------------------------- joint motions
+def _ruckig_rest_to_rest(start: np.ndarray, goal: np.ndarray, v: np.ndarray, a: np.ndarray,
+                         j: np.ndarray):
+    """Ruckig's offline time-optimal rest-to-rest trajectory (errors wrapped)."""
+    from ruckig import InputParameter, Result, Ruckig, RuckigError, Synchronization, Trajectory
+
+    dofs = len(start)
+    otg = Ruckig(dofs)  # offline: no control period needed, the trajectory is sampled later
+    inp = InputParameter(dofs)
+    inp.current_position = [float(x) for x in start]
+    inp.current_velocity = [0.0] * dofs
+    inp.current_acceleration = [0.0] * dofs
+    inp.target_position = [float(x) for x in goal]
+    inp.target_velocity = [0.0] * dofs
+    inp.target_acceleration = [0.0] * dofs
+    inp.max_velocity = [float(x) for x in v]
+    inp.max_acceleration = [float(x) for x in a]
+    inp.max_jerk = [float(x) for x in j]
+    # Phase synchronisation: every joint follows the same normalised profile, so the motion
+    # is the straight joint-space line between two in-limit ends (Ruckig falls back to time
+    # synchronisation when phase is impossible; from rest to rest it always is possible).
+    inp.synchronization = Synchronization.Phase
+    traj = Trajectory(dofs)
+    try:
+        result = otg.calculate(inp, traj)
+    except RuckigError as exc:
+        raise MotionError(f"Ruckig refused the motion: {str(exc).strip()}") from None
+    if result not in (Result.Working, Result.Finished):
+        raise MotionError(f"Ruckig failed: {result}")
+    return traj
+
+
+def _sample_times(duration_s: float, dt_s: float) -> np.ndarray:
+    """0, dt, 2 dt ... up to the first sample at or after the end (held at the goal)."""
+    n = int(math.ceil(duration_s / dt_s - 1e-9)) + 1
+    return np.arange(n) * dt_s
+
+
+def _check_dt(dt_s: float | None, cfg: MotionConfig) -> float:
+    dt = 1.0 / cfg.control_rate_hz if dt_s is None else float(dt_s)
+    if not (math.isfinite(dt) and dt > 0):
+        raise PlanningError(f"dt_s must be > 0, got {dt_s!r}")
+    return dt
+
+
+def _check_q(q: np.ndarray, name: str) -> np.ndarray:
+    q = np.asarray(q, dtype=float)
+    if q.shape != (7,):
+        raise PlanningError(f"{name} must have 7 joint values, got shape {q.shape}")
+    if not np.all(np.isfinite(q)):
+        raise PlanningError(f"{name} must be finite")
+    return q
+
+
+def plan_joint_motion(q_start: np.ndarray, q_goal: np.ndarray, cfg: MotionConfig,
+                      dt_s: float | None = None,
+                      limits: JointLimits | None = None) -> JointTrajectory:
+    """Time-optimal jerk-limited joint motion from rest at q_start to rest at q_goal."""
+    q_start, q_goal = _check_q(q_start, "q_start"), _check_q(q_goal, "q_goal")
+    dt = _check_dt(dt_s, cfg)
+    lim = JointLimits.panda(cfg) if limits is None else limits
+    traj = _ruckig_rest_to_rest(q_start, q_goal, lim.velocity_rad_s, lim.acceleration_rad_s2,
+                                lim.jerk_rad_s3)
+    t = _sample_times(traj.duration, dt)
+    q = np.empty((len(t), 7))
+    dq = np.empty_like(q)
+    ddq = np.empty_like(q)
+    for i, ti in enumerate(t):
+        p, v, a = traj.at_time(min(float(ti), traj.duration))
+        q[i], dq[i], ddq[i] = p, v, a
+    # The held end sample is the goal exactly (at_time(duration) carries round-off).
+    q[-1], dq[-1], ddq[-1] = q_goal, 0.0, 0.0
+    out = JointTrajectory(t_s=t, q_rad=q, dq_rad_s=dq, ddq_rad_s2=ddq, dt_s=dt)
+    bad = limit_violations(out, lim)
+    if bad:
+        raise MotionError(f"joint motion breaks a limit: {bad[0]}")
+    return out
+
+
+# --------------------------------------------------------------------------- straight segments
+@dataclass(frozen=True)
+class MotionPlan:
+    """A planned motion, or why there is none (``reason`` for a person, ``ik_reason`` the
+    IK's own reason when the IK was what failed)."""
+
+    ok: bool
+    reason: str
+    trajectory: JointTrajectory | None
+    q_end: np.ndarray | None
+    ik_reason: str = ""
+
+
+def _fail(reason: str, ik_reason: str = "") -> MotionPlan:
+    return MotionPlan(ok=False, reason=reason, trajectory=None, q_end=None, ik_reason=ik_reason)
+
+
+class _JointPath:
+    """q(s) through the IK waypoints: a natural cubic spline per joint (C2, so the sampled
+    acceleration is continuous), except for a joint whose spline would overshoot its position
+    limit between waypoints (a joint resting on its limit along the segment): that one is
+    interpolated shape-preserving (PCHIP, C1), which never leaves the waypoints' range."""
+
+    def __init__(self, s_knots: np.ndarray, knots: np.ndarray, lim: JointLimits) -> None:
+        # Natural end conditions: with two knots the spline is the straight joint-space line.
+        cubic = CubicSpline(s_knots, knots, axis=0, bc_type="natural")
+        grid = np.linspace(s_knots[0], s_knots[-1],
+                           (len(s_knots) - 1) * _DERIVATIVE_GRID_PER_SEGMENT + 1)
+        q = cubic(grid)
+        over = np.any((q < lim.q_lower_rad) | (q > lim.q_upper_rad), axis=0)
+        self._cubic = cubic
+        self._pchip = {int(j): PchipInterpolator(s_knots, knots[:, j]) for j in np.nonzero(over)[0]}
+
+    def __call__(self, s: np.ndarray, nu: int = 0) -> np.ndarray:
+        out = self._cubic(s, nu)
+        for j, f in self._pchip.items():
+            out[..., j] = f(s, nu)
+        return out
+
+
+def _path_limits(spline: _JointPath, length: float, n_knots: int,
+                 lim: JointLimits) -> tuple[float, float, float]:
+    """Limits of the path parameter s (m, m/s, m/s^2, m/s^3) that keep the joints in theirs."""
+    s = np.linspace(0.0, length, max(2, (n_knots - 1) * _DERIVATIVE_GRID_PER_SEGMENT + 1))
+    tiny = 1e-12  # a joint that does not move along the path constrains nothing
+    d1 = np.maximum(np.max(np.abs(spline(s, 1)), axis=0), tiny)
+    d2 = np.max(np.abs(spline(s, 2)), axis=0)
+    d3 = np.max(np.abs(spline(s, 3)), axis=0)
+    vmax, amax, jmax = lim.velocity_rad_s, lim.acceleration_rad_s2, lim.jerk_rad_s3
+    # Share each joint limit between the terms: q' s' alone for velocity; for acceleration
+    # q'' s'^2 may take half, q' s'' the rest; for jerk q''' s'^3 and 3 q'' s' s'' a third each.
+    v_s = float(np.min(vmax / d1))
+    with np.errstate(divide="ignore"):
+        v_s = min(v_s, float(np.min(np.sqrt(0.5 * amax / np.maximum(d2, tiny)))),
+                  float(np.min(np.cbrt(jmax / 3.0 / np.maximum(d3, tiny)))))
+    a_s = float(np.min((amax - d2 * v_s ** 2) / d1))
+    a_s = min(a_s, float(np.min(jmax / 3.0 / np.maximum(3.0 * d2 * v_s, tiny))))
+    j_s = float(np.min((jmax - d3 * v_s ** 3 - 3.0 * d2 * v_s * a_s) / d1))
+    return v_s, a_s, j_s
+
+
+def plan_vertical(solver: IKSolver, q_start: np.ndarray, x: float, y: float, z_from: float,
+                  z_to: float, yaw: float, cfg_motion: MotionConfig,
+                  dt_s: float | None = None) -> MotionPlan:
+    """A straight vertical TCP segment from z_from to z_to at (x, y), yaw held.
+
+    q_start must put the TCP at the segment's start (it is where the previous motion ended);
+    a mismatch is a wiring mistake and raises :class:`PlanningError`. An IK failure on the way
+    (the segment leaves the reach, or the arm would have to change posture) is a domain
+    outcome: ``ok`` False with the reason.
+    """
+    cfg = cfg_motion
+    q_start = _check_q(q_start, "q_start")
+    dt = _check_dt(dt_s, cfg)
+    for name, v in (("x", x), ("y", y), ("z_from", z_from), ("z_to", z_to), ("yaw", yaw)):
+        if not math.isfinite(v):
+            raise PlanningError(f"plan_vertical: {name} must be finite, got {v!r}")
+    kin = solver.cfg
+    p0, yaw0 = solver.fk(q_start)
+    start_err = float(np.linalg.norm(p0 - [x, y, z_from]))
+    if start_err > kin.position_tolerance_m or abs(wrap_angle(yaw0 - yaw)) > kin.yaw_tolerance_rad:
+        raise PlanningError(f"plan_vertical: q_start is {start_err * 1e3:.2f} mm / "
+                            f"{abs(wrap_angle(yaw0 - yaw)):.4f} rad away from the segment's start")
+    length = abs(z_to - z_from)
+    lim = JointLimits.panda(cfg, solver.q_lower_rad, solver.q_upper_rad)
+    if length == 0.0:
+        traj = JointTrajectory(t_s=np.zeros(1), q_rad=q_start[None, :].copy(),
+                               dq_rad_s=np.zeros((1, 7)), ddq_rad_s2=np.zeros((1, 7)), dt_s=dt)
+        return MotionPlan(ok=True, reason="", trajectory=traj, q_end=q_start.copy())
+    n_seg = max(1, int(math.ceil(length / cfg.cartesian_step_m - 1e-9)))
+    s_knots = np.linspace(0.0, length, n_seg + 1)
+    direction = math.copysign(1.0, z_to - z_from)
+    qs = [q_start]
+    for k in range(1, n_seg + 1):
+        z = z_from + direction * s_knots[k]
+        r = solver.solve(x, y, z, yaw, qs[-1], try_equivalent_yaw=False)
+        if not r.ok:
+            return _fail(f"IK {r.reason} at z={z:.3f} m on the straight segment", r.reason)
+        jump = float(np.max(np.abs(r.q_rad - qs[-1])))
+        if jump > cfg.max_waypoint_joint_step_rad:
+            return _fail(f"the arm would change posture at z={z:.3f} m (joint jump {jump:.2f} rad)",
+                         "joint_limits")
+        qs.append(r.q_rad)
+    knots = np.array(qs)
+    spline = _JointPath(s_knots, knots, lim)
+    v_s, a_s, j_s = _path_limits(spline, length, n_seg + 1, lim)
+    for _ in range(_LIMIT_RETRIES):
+        if min(v_s, a_s, j_s) <= 0:
+            return _fail("the segment's path is too curved in joint space for the limits")
+        s_traj = _ruckig_rest_to_rest(np.zeros(1), np.array([length]), np.array([v_s]),
+                                      np.array([a_s]), np.array([j_s]))
+        traj = _sample_path(spline, s_traj, length, dt, knots[-1])
+        bad = limit_violations(traj, lim)
+        if not bad:
+            break
+        # The derivative maxima came from a grid; the samples found a little more. Tighter.
+        v_s, a_s, j_s = v_s * _LIMIT_BACKOFF, a_s * _LIMIT_BACKOFF ** 2, j_s * _LIMIT_BACKOFF ** 3
+    else:
+        raise MotionError(f"straight segment breaks a limit: {bad[0]}")
+    off_m, off_rad = _line_deviation(solver, traj.q_rad, x, y, z_from, z_to, yaw)
+    if off_m > cfg.path_tolerance_m or off_rad > cfg.path_rotation_tolerance_rad:
+        return _fail(f"the TCP leaves the straight line by {off_m * 1e3:.2f} mm, "
+                     f"{off_rad:.4f} rad (path tolerances {cfg.path_tolerance_m * 1e3:.2f} mm, "
+                     f"{cfg.path_rotation_tolerance_rad:.4f} rad)")
+    return MotionPlan(ok=True, reason="", trajectory=traj, q_end=knots[-1].copy())
+
+
+def _sample_path(spline: _JointPath, s_traj, length: float, dt: float,
+                 q_end: np.ndarray) -> JointTrajectory:
+    t = _sample_times(s_traj.duration, dt)
+    s = np.empty(len(t))
+    sd = np.empty(len(t))
+    sdd = np.empty(len(t))
+    for i, ti in enumerate(t):
+        p, v, a = s_traj.at_time(min(float(ti), s_traj.duration))
+        s[i], sd[i], sdd[i] = p[0], v[0], a[0]
+    s = np.clip(s, 0.0, length)
+    d1 = spline(s, 1)
+    q = spline(s)
+    dq = d1 * sd[:, None]
+    ddq = spline(s, 2) * (sd ** 2)[:, None] + d1 * sdd[:, None]
+    q[-1], dq[-1], ddq[-1] = q_end, 0.0, 0.0
+    return JointTrajectory(t_s=t, q_rad=q, dq_rad_s=dq, ddq_rad_s2=ddq, dt_s=dt)
+
+
+def _line_deviation(solver: IKSolver, q: np.ndarray, x: float, y: float, z_from: float,
+                    z_to: float, yaw: float) -> tuple[float, float]:
+    """Largest distance (m) of the sampled TCP from the segment, and largest turn (rad) of the
+    TCP away from the top-down pose at the given yaw."""
+    lo, hi = min(z_from, z_to), max(z_from, z_to)
+    R_target_T = top_down_pose(x, y, 0.0, yaw).rotation.T
+    worst_m = worst_rad = 0.0
+    for qi in q:
+        T = solver.fk_pose(qi)
+        p = T.translation
+        dz = max(lo - p[2], 0.0, p[2] - hi)
+        worst_m = max(worst_m, math.sqrt((p[0] - x) ** 2 + (p[1] - y) ** 2 + dz ** 2))
+        worst_rad = max(worst_rad, float(np.linalg.norm(pin.log3(R_target_T @ T.rotation))))
+    return worst_m, worst_rad
+
+
+# --------------------------------------------------------------------------- pick and place
+@dataclass(frozen=True)
+class PickPlan:
+    """current -> above the grasp (joint motion) -> descend (straight) -> lift (straight)."""
+
+    ok: bool
+    reason: str
+    approach: JointTrajectory | None
+    descend: JointTrajectory | None
+    lift: JointTrajectory | None
+    q_grasp: np.ndarray | None
+    yaw_used_rad: float
+    ik_reason: str = ""  # the IK's reason when the IK was what failed ("" otherwise)
+
+
+def pick_heights_m(kin: KinematicsConfig) -> tuple[float, float, float]:
+    """TCP z (base frame) above the grasp, at the grasp and after the lift.
+
+    The approach and grasp heights are above the belt plane; the lift is above the grasp.
+    """
+    z_grasp = kin.belt_height_m + kin.grasp_height_m
+    return kin.belt_height_m + kin.approach_height_m, z_grasp, z_grasp + kin.lift_height_m
+
+
+def plan_pick(solver: IKSolver, q_current: np.ndarray, grasp, kin: KinematicsConfig,
+              mot: MotionConfig, dt_s: float | None = None) -> PickPlan:
+    """Plan the three motions of a top-down pick of ``grasp`` (a RobotGrasp: x_m, y_m, yaw_rad).
+
+    Both yaws of the parallel gripper are candidates: the nearer one first (the IK's choice),
+    the other when the first one's descent or lift cannot be planned.
+    """
+    q_current = _check_q(q_current, "q_current")
+    x, y, yaw = float(grasp.x_m), float(grasp.y_m), float(grasp.yaw_rad)
+    z_above, z_grasp, z_lift = pick_heights_m(kin)
+    # Fast refusal: the grasp pose itself out of reach (the far end of the belt).
+    if not solver.geometry.may_reach(top_down_pose(x, y, z_grasp, yaw)):
+        return PickPlan(False, "IK out_of_reach at the grasp", None, None, None, None, yaw,
+                        "out_of_reach")
+    first = solver.solve(x, y, z_above, yaw, q_current)
+    if not first.ok:
+        return PickPlan(False, f"IK {first.reason} above the grasp", None, None, None, None, yaw,
+                        first.reason)
+    failures = []
+    for yaw_try in (first.yaw_used_rad, equivalent_yaw(first.yaw_used_rad)):
+        if yaw_try == first.yaw_used_rad:
+            above = first
+        else:
+            above = solver.solve(x, y, z_above, yaw_try, q_current, try_equivalent_yaw=False)
+            if not above.ok:
+                failures.append((f"IK {above.reason} above the grasp", above.reason))
+                continue
+        descend = plan_vertical(solver, above.q_rad, x, y, z_above, z_grasp, yaw_try, mot, dt_s)
+        if not descend.ok:
+            failures.append((f"descend: {descend.reason}", descend.ik_reason))
+            continue
+        lift = plan_vertical(solver, descend.q_end, x, y, z_grasp, z_lift, yaw_try, mot, dt_s)
+        if not lift.ok:
+            failures.append((f"lift: {lift.reason}", lift.ik_reason))
+            continue
+        approach = plan_joint_motion(q_current, above.q_rad, mot, dt_s,
+                                     JointLimits.panda(mot, solver.q_lower_rad, solver.q_upper_rad))
+        return PickPlan(True, "", approach, descend.trajectory, lift.trajectory,
+                        descend.q_end, yaw_try, "")
+    reason, ik_reason = failures[0]
+    return PickPlan(False, reason, None, None, None, None, first.yaw_used_rad, ik_reason)
+
+
+def plan_place(solver: IKSolver, q_current: np.ndarray, place_position_m, yaw_rad: float,
+               mot: MotionConfig, dt_s: float | None = None) -> MotionPlan:
+    """A joint motion to the release pose: TCP at place_position_m pointing down, yaw (or its
+    twin, whichever is nearer)."""
+    q_current = _check_q(q_current, "q_current")
+    p = np.asarray(place_position_m, dtype=float)
+    if p.shape != (3,) or not np.all(np.isfinite(p)):
+        raise PlanningError(f"place_position_m must be 3 finite values, got {place_position_m!r}")
+    r = solver.solve(float(p[0]), float(p[1]), float(p[2]), float(yaw_rad), q_current)
+    if not r.ok:
+        return _fail(f"IK {r.reason} at the place position", r.reason)
+    traj = plan_joint_motion(q_current, r.q_rad, mot, dt_s,
+                             JointLimits.panda(mot, solver.q_lower_rad, solver.q_upper_rad))
+    return MotionPlan(ok=True, reason="", trajectory=traj, q_end=r.q_rad.copy())

@@ -1,0 +1,232 @@
+"""Ruckig joint motions, straight vertical segments, pick and place plans (bt_grasp.motion)."""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from bt_grasp.calibration import RobotGrasp
+from bt_grasp.config import CellConfig, MotionConfig
+from bt_grasp.errors import PlanningError
+from bt_grasp.kinematics import IKSolver, equivalent_yaw, top_down_pose, wrap_angle
+from bt_grasp.motion import (JointLimits, JointTrajectory, MotionError, limit_violations,
+                             pick_heights_m, plan_joint_motion, plan_pick, plan_place,
+                             plan_vertical)
+from bt_grasp.robot_model import (PANDA_MAX_ACCELERATION_RAD_S2, PANDA_MAX_VELOCITY_RAD_S,
+                                  Q_READY, load_panda_arm)
+
+CFG = CellConfig()
+KIN, MOT = CFG.kinematics, CFG.motion
+POS_ATOL_M = KIN.position_tolerance_m
+LIMIT_SLACK = 1e-9  # relative, as motion.LIMIT_RTOL
+
+
+@pytest.fixture(scope="module")
+def solver():
+    return IKSolver(load_panda_arm(), KIN)
+
+
+@pytest.fixture(scope="module")
+def limits(solver):
+    return JointLimits.panda(MOT, solver.q_lower_rad, solver.q_upper_rad)
+
+
+def assert_within_limits(traj: JointTrajectory, lim: JointLimits) -> None:
+    """Independent of limit_violations: every sample, every joint."""
+    tol = 1 + LIMIT_SLACK
+    assert np.all(traj.q_rad >= lim.q_lower_rad - 1e-12) and np.all(traj.q_rad <= lim.q_upper_rad + 1e-12)
+    assert np.all(np.abs(traj.dq_rad_s) <= lim.velocity_rad_s * tol)
+    assert np.all(np.abs(traj.ddq_rad_s2) <= lim.acceleration_rad_s2 * tol)
+
+
+def assert_sampled_at(traj: JointTrajectory, dt: float) -> None:
+    assert traj.t_s[0] == 0.0
+    np.testing.assert_allclose(np.diff(traj.t_s), dt, rtol=1e-9)
+    assert traj.dt_s == dt
+
+
+# --------------------------------------------------------------------------- joint motions
+def test_joint_motion_goes_from_rest_to_rest_at_the_control_rate(limits):
+    q_goal = Q_READY + np.array([0.5, -0.3, 0.2, 0.4, -0.6, 0.3, -0.8])
+    traj = plan_joint_motion(Q_READY, q_goal, MOT)
+    assert_sampled_at(traj, 1.0 / MOT.control_rate_hz)
+    np.testing.assert_array_equal(traj.q_rad[0], Q_READY)
+    np.testing.assert_array_equal(traj.q_rad[-1], q_goal)
+    np.testing.assert_allclose(traj.dq_rad_s[[0, -1]], 0.0, atol=1e-12)
+    assert_within_limits(traj, limits)
+    assert limit_violations(traj, limits) == []
+
+
+def test_joint_motion_is_time_optimal_on_its_leading_joint():
+    # A long move of one joint cruises at its (scaled) velocity limit.
+    q_goal = Q_READY.copy()
+    q_goal[0] += 2.0
+    traj = plan_joint_motion(Q_READY, q_goal, MOT)
+    v_max = PANDA_MAX_VELOCITY_RAD_S[0] * MOT.velocity_scale
+    assert np.max(np.abs(traj.dq_rad_s[:, 0])) == pytest.approx(v_max, rel=1e-6)
+    a_max = PANDA_MAX_ACCELERATION_RAD_S2[0] * MOT.acceleration_scale
+    assert np.max(np.abs(traj.ddq_rad_s2[:, 0])) == pytest.approx(a_max, rel=1e-3)
+
+
+def test_faster_scales_give_shorter_motions():
+    q_goal = Q_READY + 0.6
+    slow = plan_joint_motion(Q_READY, q_goal, MOT)
+    fast = plan_joint_motion(Q_READY, q_goal, dataclasses.replace(
+        MOT, velocity_scale=0.9, acceleration_scale=0.9, jerk_scale=0.9))
+    assert fast.duration_s < slow.duration_s
+
+
+def test_joint_motion_is_a_straight_line_in_joint_space():
+    q_goal = Q_READY + np.array([0.5, -0.3, 0.2, 0.4, -0.6, 0.3, -0.8])
+    traj = plan_joint_motion(Q_READY, q_goal, MOT)
+    d = q_goal - Q_READY
+    frac = (traj.q_rad - Q_READY) @ d / (d @ d)
+    np.testing.assert_allclose(traj.q_rad, Q_READY + np.outer(frac, d), atol=1e-9)
+    assert np.all(np.diff(frac) >= -1e-12)  # never goes back
+
+
+def test_joint_motion_samples_at_the_period_the_simulation_asks_for():
+    traj = plan_joint_motion(Q_READY, Q_READY + 0.2, MOT, dt_s=0.002)
+    assert_sampled_at(traj, 0.002)
+
+
+def test_zero_motion_is_a_single_sample():
+    traj = plan_joint_motion(Q_READY, Q_READY, MOT)
+    assert len(traj.t_s) == 1 and traj.duration_s == 0.0
+
+
+@settings(max_examples=15, deadline=None)
+@given(st.integers(0, 2 ** 31 - 1))
+def test_random_joint_motions_keep_every_limit(limits, seed):
+    rng = np.random.default_rng(seed)
+    a, b = rng.uniform(limits.q_lower_rad, limits.q_upper_rad, size=(2, 7))
+    traj = plan_joint_motion(a, b, MOT, dt_s=0.004, limits=limits)
+    assert_within_limits(traj, limits)
+
+
+def test_ruckig_errors_are_wrapped():
+    bad = dataclasses.replace(JointLimits.panda(MOT), velocity_rad_s=-np.ones(7))
+    with pytest.raises(MotionError, match="Ruckig refused"):
+        plan_joint_motion(Q_READY, Q_READY + 0.1, MOT, limits=bad)
+    assert issubclass(MotionError, PlanningError)
+
+
+def test_bad_joint_vectors_and_periods_are_refused():
+    with pytest.raises(PlanningError, match="q_goal must have 7"):
+        plan_joint_motion(Q_READY, np.zeros(3), MOT)
+    with pytest.raises(PlanningError, match="q_start must be finite"):
+        plan_joint_motion(np.full(7, np.nan), Q_READY, MOT)
+    with pytest.raises(PlanningError, match="dt_s must be > 0"):
+        plan_joint_motion(Q_READY, Q_READY, MOT, dt_s=0.0)
+
+
+def test_limit_violations_names_the_joint_and_time(limits):
+    traj = plan_joint_motion(Q_READY, Q_READY + 0.3, MOT)
+    fast = dataclasses.replace(traj, dq_rad_s=traj.dq_rad_s * 2.0)
+    bad = limit_violations(fast, limits)
+    assert bad and bad[0].startswith("velocity of joint")
+
+
+# --------------------------------------------------------------------------- straight segments
+def _above(solver, x, y, z, yaw):
+    r = solver.solve(x, y, z, yaw, Q_READY, try_equivalent_yaw=False)
+    assert r.ok
+    return r.q_rad
+
+
+@pytest.mark.parametrize("x", [-0.4, 0.1, 0.6])
+def test_descend_is_a_straight_vertical_tcp_segment_within_limits(solver, limits, x):
+    y, yaw, z0, z1 = 0.45, 0.4, 0.15, 0.02
+    plan = plan_vertical(solver, _above(solver, x, y, z0, yaw), x, y, z0, z1, yaw, MOT)
+    assert plan.ok, plan.reason
+    traj = plan.trajectory
+    assert_sampled_at(traj, 1.0 / MOT.control_rate_hz)
+    assert_within_limits(traj, limits)
+    np.testing.assert_array_equal(traj.q_rad[-1], plan.q_end)
+    R_target = top_down_pose(x, y, 0.0, yaw).rotation
+    z_prev = math.inf
+    for q in traj.q_rad[::5]:
+        T = solver.fk_pose(q)
+        assert math.hypot(T.translation[0] - x, T.translation[1] - y) <= MOT.path_tolerance_m
+        assert T.translation[2] <= z_prev + 1e-6  # monotone descent
+        z_prev = T.translation[2]
+        assert np.linalg.norm(pin.log3(R_target.T @ T.rotation)) <= MOT.path_rotation_tolerance_rad
+    np.testing.assert_allclose(solver.fk(plan.q_end)[0], [x, y, z1], atol=POS_ATOL_M)
+    # Not stop-and-go: the arm keeps moving through the inner waypoints.
+    speed = np.linalg.norm(traj.dq_rad_s, axis=1)
+    inner = speed[len(speed) // 4: 3 * len(speed) // 4]
+    assert np.all(inner > 0)
+
+
+def test_vertical_segment_leaving_the_reach_fails_with_the_ik_reason(solver):
+    x, y, yaw = 0.6, 0.45, 0.0
+    q0 = _above(solver, x, y, 0.15, yaw)
+    plan = plan_vertical(solver, q0, x, y, 0.15, 0.9, yaw, MOT)
+    assert not plan.ok
+    assert plan.ik_reason == "out_of_reach"
+    assert "out_of_reach" in plan.reason and plan.trajectory is None
+
+
+def test_vertical_segment_from_the_wrong_start_is_a_wiring_error(solver):
+    with pytest.raises(PlanningError, match="away from the segment's start"):
+        plan_vertical(solver, Q_READY, 0.4, 0.45, 0.15, 0.02, 0.0, MOT)
+
+
+def test_tiny_path_tolerance_refuses_the_segment(solver):
+    x, y, yaw = 0.1, 0.45, 0.4
+    strict = dataclasses.replace(MOT, path_tolerance_m=1e-9)
+    plan = plan_vertical(solver, _above(solver, x, y, 0.15, yaw), x, y, 0.15, 0.02, yaw, strict)
+    assert not plan.ok and "straight line" in plan.reason
+
+
+# --------------------------------------------------------------------------- pick and place
+def test_pick_plan_chains_approach_descend_lift(solver, limits):
+    g = RobotGrasp(x_m=0.3, y_m=0.45, yaw_rad=-0.6, oz_rad=math.pi - 0.6, width_m=0.05)
+    plan = plan_pick(solver, Q_READY, g, KIN, MOT)
+    assert plan.ok, plan.reason
+    z_above, z_grasp, z_lift = pick_heights_m(KIN)
+    assert z_above == KIN.belt_height_m + KIN.approach_height_m
+    assert z_lift == z_grasp + KIN.lift_height_m
+    np.testing.assert_array_equal(plan.approach.q_rad[0], Q_READY)
+    np.testing.assert_allclose(plan.approach.q_rad[-1], plan.descend.q_rad[0], atol=1e-12)
+    np.testing.assert_allclose(plan.descend.q_rad[-1], plan.lift.q_rad[0], atol=1e-12)
+    np.testing.assert_array_equal(plan.q_grasp, plan.descend.q_rad[-1])
+    p, yaw = solver.fk(plan.q_grasp)
+    np.testing.assert_allclose(p, [0.3, 0.45, z_grasp], atol=POS_ATOL_M)
+    assert plan.yaw_used_rad in (pytest.approx(g.yaw_rad), pytest.approx(equivalent_yaw(g.yaw_rad)))
+    assert abs(wrap_angle(yaw - plan.yaw_used_rad)) <= KIN.yaw_tolerance_rad
+    np.testing.assert_allclose(solver.fk(plan.lift.q_rad[-1])[0], [0.3, 0.45, z_lift], atol=POS_ATOL_M)
+    for traj in (plan.approach, plan.descend, plan.lift):
+        assert_within_limits(traj, limits)
+
+
+def test_pick_at_the_far_end_of_the_belt_is_out_of_reach(solver):
+    g = RobotGrasp(x_m=0.9, y_m=0.45, yaw_rad=0.0, oz_rad=math.pi, width_m=0.05)
+    plan = plan_pick(solver, Q_READY, g, KIN, MOT)
+    assert not plan.ok and plan.ik_reason == "out_of_reach"
+    assert plan.approach is None and plan.q_grasp is None
+
+
+def test_place_plan_ends_above_the_bin(solver, limits):
+    plan = plan_place(solver, Q_READY, CFG.tree.place_position_m, 0.0, MOT)
+    assert plan.ok, plan.reason
+    np.testing.assert_allclose(solver.fk(plan.q_end)[0], CFG.tree.place_position_m, atol=POS_ATOL_M)
+    assert_within_limits(plan.trajectory, limits)
+
+
+def test_place_out_of_reach_is_reported(solver):
+    plan = plan_place(solver, Q_READY, (2.0, 0.0, 0.3), 0.0, MOT)
+    assert not plan.ok and plan.ik_reason == "out_of_reach"
+    with pytest.raises(PlanningError, match="place_position_m"):
+        plan_place(solver, Q_READY, (0.3, 0.0), 0.0, MOT)
+
+
+def test_motion_config_validates_its_tolerances():
+    from bt_grasp.errors import ConfigError
+    with pytest.raises(ConfigError, match="path_tolerance_m"):
+        MotionConfig(path_tolerance_m=0.0)
