@@ -1,0 +1,76 @@
+"""bt-grasp sim objects / render: the JSON contract, the frame, the errors (exit 2)."""
+import json
+import math
+
+import cv2
+import numpy as np
+import pytest
+
+from bt_grasp.cli import main
+from bt_grasp.drivers.sim.cell import OBJECT_NAMES
+
+DETECTION_ATOL_M = 0.015
+
+
+def test_sim_objects_json_lists_the_names(capsys):
+    assert main(["sim", "objects", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out) == list(OBJECT_NAMES)
+    assert main(["sim", "objects"]) == 0
+    assert capsys.readouterr().out.split() == list(OBJECT_NAMES)
+
+
+def test_sim_render_writes_a_frame_that_plan_finds_at_the_ground_truth(tmp_path, capsys):
+    out = tmp_path / "frame.png"
+    assert main(["sim", "render", "--object", "banana", "--area", "2", "--seed", "5",
+                 "--out", str(out), "--json"]) == 0
+    truth = json.loads(capsys.readouterr().out)
+    assert set(truth) == {"object", "area", "x", "y", "yaw"}
+    assert truth["object"] == "banana" and truth["area"] == 2
+    assert -math.pi <= truth["yaw"] < math.pi
+    image = cv2.imread(str(out), cv2.IMREAD_UNCHANGED)
+    assert image.shape == (1216, 1936) and image.dtype == np.uint8
+    # The frame goes through `bt-grasp plan` as it is.
+    assert main(["plan", str(out), "--json"]) == 0
+    plan = json.loads(capsys.readouterr().out)
+    assert len(plan["objects"]) == 1
+    u, v = plan["objects"][0]["centroid_px"]
+    x = (u - 556) * 1.416 / 1195 - 0.481  # the default calibration (thesis 4.5.1)
+    y = (v - 935) * 0.192 / 166 + 0.355
+    assert math.hypot(x - truth["x"], y - truth["y"]) < DETECTION_ATOL_M
+    assert plan["grasp"] is not None
+
+
+def test_sim_render_is_seeded(tmp_path, capsys):
+    runs = []
+    for k in range(2):
+        assert main(["sim", "render", "--object", "sponge", "--area", "4", "--seed", "9",
+                     "--out", str(tmp_path / f"f{k}.png"), "--json"]) == 0
+        runs.append(json.loads(capsys.readouterr().out))
+    assert runs[0] == runs[1]
+    assert np.array_equal(cv2.imread(str(tmp_path / "f0.png"), cv2.IMREAD_UNCHANGED),
+                          cv2.imread(str(tmp_path / "f1.png"), cv2.IMREAD_UNCHANGED))
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--object", "apple", "--area", "1"], "unknown object 'apple' (valid: sponge, wood_block"),
+    (["--object", "sponge", "--area", "5"], "unknown belt area 5 (valid: 1, 2, 3, 4)"),
+    (["--object", "sponge", "--area", "far"], "unknown belt area 'far' (valid: 1, 2, 3, 4)"),
+    (["--object", "sponge", "--area", "1", "--faults", "bogus=1"], "unknown fault 'bogus'"),
+])
+def test_sim_render_refuses_bad_input_with_exit_2(tmp_path, capsys, args, message):
+    out = tmp_path / "f.png"
+    assert main(["sim", "render", *args, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+def test_sim_render_reports_a_dropped_frame(tmp_path, capsys):
+    out = tmp_path / "f.png"
+    code = main(["sim", "render", "--object", "sponge", "--area", "1", "--faults",
+                 "camera_drop=1", "--out", str(out)])
+    err = capsys.readouterr().err
+    if out.exists():  # the black-frame mode of the drop
+        assert code == 0 and cv2.imread(str(out), cv2.IMREAD_UNCHANGED).max() == 0
+    else:
+        assert code == 2 and "dropped" in err
