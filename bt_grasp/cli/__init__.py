@@ -24,6 +24,8 @@ COMMAND_MODULES = (
     "tree",
     "replay",
     "sim",
+    "ik",
+    "reach",
 )
 
 EXIT_USAGE = 2
