@@ -256,3 +256,21 @@ def test_franky_without_the_library_names_the_extra():
 
 def test_make_franka_arm_follows_the_config():
     assert isinstance(make_franka_arm(CellConfig()), PandaPyArm)
+
+
+def test_real_cell_builds_every_driver_from_the_config_without_connecting(clock, tmp_path):
+    from bt_grasp.drivers.protocols import Arm, Camera, Clock, Gripper
+    from bt_grasp.drivers.real.cell import real_cell
+    from bt_grasp.drivers.real.serial_gripper import SerialGripper
+
+    cfg = CellConfig().with_section("real", franka_backend="franky", gripper_port="/dev/ttyX9",
+                                    camera_source=str(tmp_path))
+    lib = FakeFranky(clock)
+    cell = real_cell(cfg, franka_module=lib)
+    assert isinstance(cell.arm, FrankyArm) and isinstance(cell.arm, Arm)
+    assert isinstance(cell.gripper, SerialGripper) and isinstance(cell.gripper, Gripper)
+    assert cell.gripper.port == "/dev/ttyX9"
+    assert isinstance(cell.camera, Camera) and isinstance(cell.clock, Clock)
+    assert cell.conveyor is None and lib.robots == []  # nothing connected yet
+    cell.arm.connect()
+    assert lib.robots[0].fci_hostname == cfg.real.robot_host

@@ -192,9 +192,12 @@ class SerialGripper:
             return f"unplugged: {self._unplugged}"
         if self._stale is not None:
             return self._stale
-        s = self._status
+        s, m = self._status, self._motion
         if s is not None and (s.fault is not gp.FaultCode.NONE or s.state is gp.MotionState.FAULT):
-            return f"board fault: {s.fault.name.lower()}"
+            # A report from before the current command does not count against it (an OPEN
+            # clears the board's fault; the next STATUS tells).
+            if m is None or s.cmd_seq == m.seq:
+                return f"board fault: {s.fault.name.lower()}"
         if self._motion is not None and self._motion.failed is not None:
             return self._motion.failed
         return None
@@ -206,6 +209,8 @@ class SerialGripper:
     def _start_motion(self, cmd: gp.Cmd, payload: bytes) -> None:
         if not self._running:
             raise DriverError("gripper: not connected (call connect() first)")
+        if self.poll() is MotionStatus.RUNNING:
+            raise DriverError("gripper: a motion is running; stop() it first")
         seq = self._send(cmd, payload)
         with self._lock:
             self._motion = _Motion(seq=seq, cmd=cmd)
