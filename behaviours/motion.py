@@ -49,9 +49,11 @@ class _NeedsSolver(CellBehaviour):
 class PlanApproach(_NeedsSolver):
     """IK for the current grasp and the Ruckig trajectories of the pick (approach, descend, lift).
 
-    ``recovery=False``: the grasp's own yaw from the current configuration only (cheap).
-    ``recovery=True``: also the equivalent yaw (a parallel gripper is symmetric under
-    yaw + pi) and random restarts (``kinematics.max_restarts``). FAILURE: cause "ik".
+    Every plan tries both yaws of the parallel gripper (yaw and yaw + pi, the nearer first:
+    :func:`bt_grasp.motion.plan_pick`). ``recovery=False`` seeds the IK from the current
+    configuration only (cheap, and what works nearly always); ``recovery=True`` adds the
+    random restarts (``kinematics.max_restarts`` other seeds). FAILURE: cause "ik", with the
+    IK's reason.
     """
 
     READS = (keys.GRASP_CURRENT, keys.MOTION_IK_TRIES)
@@ -67,8 +69,7 @@ class PlanApproach(_NeedsSolver):
             return self.fail(CAUSE_IK, "no current grasp to plan")
         self.set(keys.MOTION_IK_TRIES, self.get(keys.MOTION_IK_TRIES, 0) + 1)
         solver = self.solver if self.recovery else self.solver_direct
-        plan = core_motion.plan_pick(solver, self.q_now(), grasp, self.cfg.kinematics,
-                                     self.cfg.motion, try_equivalent_yaw=self.recovery)
+        plan = core_motion.plan_pick(solver, self.q_now(), grasp, self.cfg.kinematics, self.cfg.motion)
         where = f"({grasp.x_m:.3f}, {grasp.y_m:.3f}) m, yaw {math.degrees(grasp.yaw_rad):.0f} deg"
         if not plan.ok:
             self.set(keys.MOTION_PICK, None)
@@ -179,12 +180,9 @@ VERTICAL_TARGETS = ("grasp", "back_off", "clear")
 class MoveVertical(_ArmMotion):
     """A straight vertical TCP segment from where the TCP is, keeping its yaw.
 
-    ``target``: "grasp" (down to the grasp height over the current grasp, with the yaw the
-    pick plan used), "back_off" (up ``gripper.back_off_m``), "clear" (up to the approach
-    height if below it; nothing when above).
+    ``target``: "grasp" (down to the grasp height), "back_off" (up ``gripper.back_off_m``),
+    "clear" (up to the approach height if below it; nothing when above), "lift" (Lift).
     """
-
-    READS = (keys.GRASP_CURRENT, keys.MOTION_PICK)
 
     def __init__(self, name: str, cfg: CellConfig, target: str) -> None:
         super().__init__(name, cfg)
@@ -204,19 +202,15 @@ class MoveVertical(_ArmMotion):
         return clear if z_now < clear - k.position_tolerance_m else None
 
     def make(self) -> JointTrajectory | str | None:
+        # The segment starts exactly where the TCP is (x, y, yaw from the arm's reading):
+        # after the approach that is above the grasp, after a back-off above the contact.
         q = self.q_now()
         p, yaw = self.solver.fk(q)
-        x, y = float(p[0]), float(p[1])
-        if self.target == "grasp":
-            grasp: RobotGrasp | None = self.get(keys.GRASP_CURRENT)
-            plan = self.get(keys.MOTION_PICK)
-            if grasp is None or plan is None:
-                return "no grasp planned to descend to"
-            x, y, yaw = grasp.x_m, grasp.y_m, plan.yaw_used_rad
         z_to = self.z_goal(float(p[2]))
         if z_to is None:
             return None
-        mp = core_motion.plan_vertical(self.solver, q, x, y, float(p[2]), z_to, yaw, self.cfg.motion)
+        mp = core_motion.plan_vertical(self.solver, q, float(p[0]), float(p[1]), float(p[2]), z_to,
+                                       yaw, self.cfg.motion)
         if not mp.ok:
             return f"vertical move to z {z_to:.3f} m: {mp.reason}"
         return mp.trajectory

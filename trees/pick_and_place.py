@@ -13,7 +13,8 @@ Shape (recoveries are the later children of Selectors, in the order they are tri
                 Ready pose, Open gripper
                 Acquire grasp               Selector (memory)
                   Best grasp                Confirm grasp (15 hits) -> Stability gate -> Plan approach
-                  Equivalent yaw / seeds    (IK failed) -> Plan approach (recovery)
+                                            (yaw and yaw + pi from the current configuration)
+                  Other IK seeds            (IK failed) -> Plan approach with random restarts
                   Next-best grasp           Retry over the candidates -> gate -> plan
                   Advance conveyor          advance, re-perceive, gate, plan
                 Approach, Descend
@@ -82,9 +83,10 @@ def acquire_grasp(cfg: CellConfig, method: str) -> Selector:
         StabilityGate("Stability gate", cfg),
         PlanApproach("Plan approach", cfg),
     ])
-    other_yaw = Sequence("Equivalent yaw / other seeds", memory=True, children=[
+    # Both yaws (yaw, yaw + pi) are in every plan; this adds the other IK seeds.
+    other_yaw = Sequence("Other IK seeds", memory=True, children=[
         CauseIs("IK failed?", cfg, CAUSE_IK),
-        PlanApproach("Plan approach (yaw + pi, restarts)", cfg, recovery=True),
+        PlanApproach(f"Plan approach ({cfg.kinematics.max_restarts} restarts)", cfg, recovery=True),
     ])
     tries = max(cfg.grasp.top_k - 1, 1)
     next_best = py_trees.decorators.Retry(f"Next-best grasp (<= {tries})", Sequence(

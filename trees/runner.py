@@ -68,19 +68,22 @@ def _sim_of(cell: Cell) -> Any:
     return cell.extras.get("sim") if cell.extras else None
 
 
-def _object_namer(sim: Any) -> Callable[[float, float], tuple[str, int | None]] | None:
-    """The nearest object on the belt to a grasp (sim only): its name and belt area."""
-    if sim is None:
-        return None
+class _ObjectNamer:
+    """Names the object of a grasp (sim only): the nearest one on the belt when the attempt
+    began (by the end of a successful attempt it is in the bin), with its belt area."""
 
-    def describe(x_m: float, y_m: float) -> tuple[str, int | None]:
-        on_belt = [o for o in sim.ground_truth() if not o.in_bin]
-        if not on_belt:
+    def __init__(self, sim: Any) -> None:
+        self.sim = sim
+        self.snapshot: list[Any] = []
+
+    def start_attempt(self) -> None:
+        self.snapshot = [o for o in self.sim.ground_truth() if o.on_belt]
+
+    def __call__(self, x_m: float, y_m: float) -> tuple[str, int | None]:
+        if not self.snapshot:
             return "", None
-        o = min(on_belt, key=lambda o: math.hypot(o.x_m - x_m, o.y_m - y_m))
+        o = min(self.snapshot, key=lambda o: math.hypot(o.x_m - x_m, o.y_m - y_m))
         return o.name, o.area
-
-    return describe
 
 
 def _in_bin(sim: Any) -> int:
@@ -130,7 +133,8 @@ def run_session(cell: Cell, cfg: CellConfig, *, picks: int, method: str = "novel
         if on_attempt is not None:
             on_attempt(rec)
 
-    tree.setup(cell=cell, model=model, on_attempt=record, describe_object=_object_namer(sim),
+    namer = _ObjectNamer(sim) if sim is not None else None
+    tree.setup(cell=cell, model=model, on_attempt=record, describe_object=namer,
                **(solvers if solvers is not None else make_solvers(cfg)))
     bb = py_trees.blackboard.Client(name="runner")
     for key in (keys.CELL_STOP, keys.OUTCOME_RESULT, keys.OUTCOME_STARTED, keys.OUTCOME_CAUSE,
@@ -146,6 +150,8 @@ def run_session(cell: Cell, cfg: CellConfig, *, picks: int, method: str = "novel
                 state.stopped = "the belt is empty"
                 break
             in_bin_before = _in_bin(sim) if sim is not None else 0
+            if namer is not None:
+                namer.start_attempt()
             status = _run_attempt(tree, cell, cfg, attempt, state, log, view)
             started = bb.get(keys.OUTCOME_STARTED)
             cycle = cell.clock.now_s() - started

@@ -28,7 +28,7 @@ METHODS = ("novel", "baseline")
 CELLS = ("sim", "real")
 # The default mix: simple and complex objects (thesis 5.1), in the belt areas the arm reaches
 # well (area 1, at the far end, is where the thesis's IK failures are; ask for it by name).
-DEFAULT_OBJECTS = (("sponge", 3), ("tennis_ball", 4), ("banana", 2), ("wood_block", 4), ("o_shape", 3))
+DEFAULT_OBJECTS = (("sponge", 4), ("tennis_ball", 3), ("banana", 2), ("wood_block", 4))
 EXIT_INTERRUPTED = 130
 
 
