@@ -192,6 +192,22 @@ def test_lost_and_corrupted_acks_are_resent_and_executed_once(emulator):
         g.disconnect()
 
 
+def test_late_acks_cause_a_resend_but_no_second_execution(emulator):
+    cfg = RealConfig(serial_read_timeout_s=0.005, reply_timeout_s=0.03, command_retries=3,
+                     taxel_stream_period_s=0.2, stale_timeout_s=3.0)
+    g = SerialGripper(cfg, port=emulator.port)
+    g.connect()
+    try:
+        emulator.reply_delay_s = 0.045  # later than reply_timeout_s, sooner than two of them
+        g.close(force_n=8.0, width_m=0.03)
+        assert wait_status(g, MotionStatus.SUCCEEDED, MotionStatus.FAILED) \
+            is MotionStatus.SUCCEEDED
+        assert emulator.duplicates >= 1
+        assert [f.cmd for f in emulator.executed].count(gp.Cmd.CLOSE) == 1
+    finally:
+        g.disconnect()
+
+
 def test_taxels_stream_without_being_asked(emulator, gripper):
     (stream,) = emulator.commands(gp.Cmd.STREAM)
     assert gp.decode_stream(stream.payload) == pytest.approx(FAST.taxel_stream_period_s)

@@ -246,9 +246,9 @@ class SerialGripper:
             ser = self._ser
             try:
                 data = ser.read(max(1, ser.in_waiting))
-            except (OSError, ValueError, TypeError, AttributeError) as exc:
-                # SerialException (an OSError): the device went away; closed port: ValueError
-                # or a None file descriptor inside pyserial (TypeError/AttributeError).
+            except (OSError, ValueError) as exc:
+                # SerialException (an OSError): the device went away; ValueError: pyserial's
+                # answer to a read on a port closed under it.
                 if self._running:
                     self._mark_unplugged(exc)
                 return
