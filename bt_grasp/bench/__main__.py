@@ -7,6 +7,8 @@ import sys
 
 # Benchmark modules of this package.
 BENCH_MODULES = (
+    "sim",
+    "plan",
 )
 
 

@@ -86,7 +86,9 @@ class _Instance:
         self.qpos_adr = int(model.jnt_qposadr[jid])
         self.qvel_adr = int(model.jnt_dofadr[jid])
         start = int(model.body_geomadr[self.body_id])
-        self.geom_ids = np.arange(start, start + int(model.body_geomnum[self.body_id]))
+        ids = np.arange(start, start + int(model.body_geomnum[self.body_id]))
+        # The colliding geoms (as compiled: camera-only geoms have no collision bits).
+        self.geom_ids = ids[model.geom_contype[ids] != 0]
         self.active = False
         self.slipping = False
 

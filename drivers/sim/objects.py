@@ -54,6 +54,9 @@ class ObjectSpec:
     rolls: bool = False  # a ball: rolling friction keeps it from rolling away forever
     # Contact softness (MuJoCo solref time constant, s): foam gives way under the pads.
     contact_timeconst_s: float = 0.004
+    # When set, these collide and carry the mass, and ``geoms`` are only seen by the camera:
+    # a smooth outline for the picture, few contacts for the physics.
+    collision_geoms: tuple[GeomSpec, ...] | None = None
 
     @property
     def radius_m(self) -> float:
@@ -135,13 +138,13 @@ def _u_shape() -> tuple[GeomSpec, ...]:
     return tuple(_box(hx, hy, hz, x, y - cy) for hx, hy, x, y in parts)
 
 
-def _o_shape() -> tuple[GeomSpec, ...]:
+def _o_shape(n: int = 32) -> tuple[GeomSpec, ...]:
     """A ring 140 mm outside, 90 mm inside, 30 mm thick: 32 boxes around the circle.
 
     A grasp takes the 25 mm ring with one finger in the hole: the hole is wide enough for an
     open finger (41 mm wide, 13 mm thick, 60 mm from the grasp centre). geoms[0] is at angle 0.
     """
-    r_out, r_in, hz, n = 0.070, 0.045, 0.015, 32
+    r_out, r_in, hz = 0.070, 0.045, 0.015
     r_mid, half_w = (r_out + r_in) / 2, (r_out - r_in) / 2
     # Tangential half length so that neighbours meet at the outer rim (no gaps, no hair-line
     # cracks the camera would see); they overlap a little on the inside.
@@ -171,8 +174,10 @@ def _catalogue() -> dict[str, ObjectSpec]:
                    0.45, (0.72, 0.72, 0.75, 1), 0.06, (0.033, 0.033)),
         ObjectSpec("u_shape", _u_shape(), 0.012, 0.6, (0.95, 0.95, 0.95, 1), 0.03, (0.065, 0.05),
                    contact_timeconst_s=0.01),
-        ObjectSpec("o_shape", _o_shape(), 0.012, 0.6, (0.95, 0.95, 0.95, 1), 0.03, (0.07, 0.07),
-                   contact_timeconst_s=0.01),
+        # 32 segments for the camera, 12 for the contacts (a 32-box ring on the belt makes 128
+        # contacts and runs the physics 4x slower than all the other objects).
+        ObjectSpec("o_shape", _o_shape(32), 0.012, 0.6, (0.95, 0.95, 0.95, 1), 0.03, (0.07, 0.07),
+                   contact_timeconst_s=0.01, collision_geoms=_o_shape(12)),
     ]
     out = {s.name: s for s in specs}
     assert tuple(out) == OBJECT_NAMES

@@ -68,6 +68,8 @@ LIGHT_DIFFUSE = 0.65
 LIGHT_AMBIENT = 0.35
 
 CAMERA_NAME = "belt_camera"
+# Geom group 3 is not rendered by default (groups 0-2 are): collision-only shapes go there.
+COLLISION_ONLY_GROUP = 3
 
 
 @dataclass(frozen=True)
@@ -306,36 +308,49 @@ def add_object(spec: mujoco.MjSpec, obj: ObjectSpec, body_name: str,
     body.add_freejoint(name=f"{body_name}_free")
     # Parked: gravity compensated (SimCell turns it off on spawn).
     body.gravcomp = 1.0
-    volumes = np.array([geom_volume_m3(g) for g in obj.geoms])
+    solid = obj.collision_geoms if obj.collision_geoms is not None else obj.geoms
+    volumes = np.array([geom_volume_m3(g) for g in solid])
     masses = obj.mass_kg * volumes / volumes.sum()
     friction = [obj.friction, 0.005, 0.0005 if obj.rolls else 0.0001]
-    for k, (g, m) in enumerate(zip(obj.geoms, masses)):
+    if obj.collision_geoms is not None:
+        for k, g in enumerate(obj.geoms):
+            geom = body.add_geom(name=f"{body_name}_v{k}", rgba=list(obj.rgba), mass=0.0)
+            _shape(geom, g)
+            geom.contype, geom.conaffinity = 0, 0  # seen, never touched
+    for k, (g, m) in enumerate(zip(solid, masses)):
         geom = body.add_geom(name=f"{body_name}_g{k}", mass=float(m), rgba=list(obj.rgba))
-        if g.kind == "box":
-            geom.type = mujoco.mjtGeom.mjGEOM_BOX
-            geom.size = list(g.size)
-            geom.pos = list(g.pos)
-            geom.quat = _quat_z(g.yaw_rad)
-        elif g.kind == "sphere":
-            geom.type = mujoco.mjtGeom.mjGEOM_SPHERE
-            geom.size = [g.size[0], 0, 0]
-            geom.pos = list(g.pos)
-        elif g.kind == "cylinder":
-            geom.type = mujoco.mjtGeom.mjGEOM_CYLINDER
-            geom.size = [g.size[0], g.size[1], 0]
-            geom.pos = list(g.pos)
-        elif g.kind == "capsule":
-            geom.type = mujoco.mjtGeom.mjGEOM_CAPSULE
-            geom.size = [g.size[0], 0, 0]
-            geom.fromto = list(g.pos) + list(g.p1)
-        else:  # pragma: no cover - the catalogue is fixed
-            raise ValueError(g.kind)
+        _shape(geom, g)
+        if obj.collision_geoms is not None:
+            geom.group = COLLISION_ONLY_GROUP
         # Collidable in the model; SimCell clears the bits of parked objects at run time.
         geom.contype, geom.conaffinity = OBJECT_BIT, OBJECT_AFFINITY
         geom.friction = friction
         geom.priority = 1  # the object's friction and softness decide its contacts
         geom.condim = 6 if obj.rolls else 4
         geom.solref = [obj.contact_timeconst_s, 1.0]
+
+
+def _shape(geom, g) -> None:
+    """Give a MuJoCo geom the shape of a catalogue primitive."""
+    if g.kind == "box":
+        geom.type = mujoco.mjtGeom.mjGEOM_BOX
+        geom.size = list(g.size)
+        geom.pos = list(g.pos)
+        geom.quat = _quat_z(g.yaw_rad)
+    elif g.kind == "sphere":
+        geom.type = mujoco.mjtGeom.mjGEOM_SPHERE
+        geom.size = [g.size[0], 0, 0]
+        geom.pos = list(g.pos)
+    elif g.kind == "cylinder":
+        geom.type = mujoco.mjtGeom.mjGEOM_CYLINDER
+        geom.size = [g.size[0], g.size[1], 0]
+        geom.pos = list(g.pos)
+    elif g.kind == "capsule":
+        geom.type = mujoco.mjtGeom.mjGEOM_CAPSULE
+        geom.size = [g.size[0], 0, 0]
+        geom.fromto = list(g.pos) + list(g.p1)
+    else:  # pragma: no cover - the catalogue is fixed
+        raise ValueError(g.kind)
 
 
 @dataclass(frozen=True)
