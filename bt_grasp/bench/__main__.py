@@ -8,7 +8,6 @@ import sys
 # Benchmark modules of this package.
 BENCH_MODULES = (
     "sim",
-    "plan",
 )
 
 
