@@ -384,7 +384,7 @@ class SimConfig:
     # Arm joint position servos (the Panda's torque limits from the URDF bound them).
     arm_kp_nm_rad: tuple[float, ...] = (4500.0, 4500.0, 3500.0, 3500.0, 2000.0, 2000.0, 2000.0)
     arm_kv_nms_rad: tuple[float, ...] = (450.0, 450.0, 350.0, 350.0, 200.0, 200.0, 200.0)
-    arm_settle_tolerance_rad: float = 2e-3
+    arm_settle_tolerance_rad: float = 3e-4  # ~0.3 mm at the TCP
     arm_settle_timeout_s: float = 1.0
     arm_start_tolerance_rad: float = 0.05  # a trajectory must start this close to the arm
     # Gripper: the fingers' set point moves at finger_speed_m_s; a force-limited servo.
