@@ -10,8 +10,8 @@ the result) and of the experiment's summary, so it is treated as an append-only 
   that does not parse, or a last line cut short is refused with its line number, and nothing
   in the file is touched.
 
-Units: ``time`` in seconds on the cell's clock (the simulated clock makes a seeded run
-reproducible; a real cell's clock is wall time), ``calc_x``/``calc_y`` in metres in the robot
+Units: ``time`` is the Unix time (s) at which the attempt ended (a log line's timestamp;
+it is the one field a rerun with the same seed does not reproduce), ``calc_x``/``calc_y`` in metres in the robot
 base frame, ``calc_oz`` in radians (Oz = pi + yaw). An attempt that never produced a grasp
 (perception failure) has NaN coordinates; an attempt made without a model has a NaN
 ``predicted_probability``. In the CSV a NaN is an empty cell.

@@ -168,7 +168,9 @@ def _args(tmp_path, *extra):
     p = argparse.ArgumentParser()
     sub = p.add_subparsers(dest="command")
     exp_cli.add_parser(sub)
-    return p.parse_args(["experiment", "--trials-per-area", "2", "--out", str(tmp_path / "out"), *extra])
+    if "--trials-per-area" not in extra:
+        extra = ("--trials-per-area", "2", *extra)
+    return p.parse_args(["experiment", "--out", str(tmp_path / "out"), *extra])
 
 
 def test_experiment_command_writes_records_summary_charts_and_report(tmp_path, capsys):
@@ -231,3 +233,28 @@ def test_experiment_bad_arguments_exit_2_with_one_line(tmp_path, monkeypatch, ca
         err = capsys.readouterr().err
         assert code == 2 and words in err and err.count("\n") == 1
     assert not (tmp_path / "o" / "records.csv").exists()
+
+
+# --------------------------------------------------------------------------- the real cell
+def test_small_experiment_in_the_simulated_cell(tmp_path, monkeypatch):
+    """CI's small version of the reproduction: the real tree in the MuJoCo cell, 2 trials."""
+    monkeypatch.setenv("MUJOCO_GL", "osmesa")
+    args = _args(tmp_path, "--method", "both", "--objects", "tennis_ball", "--areas", "3",
+                 "--trials-per-area", "1", "--seed", "0")
+    assert exp_cli.run(args) == 0
+    out = tmp_path / "out"
+    records = read_records(out / "records.csv")
+    assert [(r.cell, r.object, r.area, r.method) for r in records] == [
+        ("sim", "tennis_ball", 3, "novel"), ("sim", "tennis_ball", 3, "baseline")]
+    novel = records[0]
+    # The grasp was computed in area 3 (x 0.05-0.25 m) on the belt (y 0.355-0.547 m), with the
+    # thesis's fixed gripper range Oz in [pi/2, 3pi/2], and the bundled model's probability.
+    assert 0.05 - 0.04 <= novel.calc_x <= 0.25 + 0.04 and 0.355 <= novel.calc_y <= 0.547
+    assert math.pi / 2 <= novel.calc_oz <= 3 * math.pi / 2
+    assert 0.0 <= novel.predicted_probability <= 1.0
+    assert novel.succeeded, novel  # a ball in the middle of the belt: the novel method picks it
+    doc = json.loads((out / "summary.json").read_text())
+    for m, r in zip(("novel", "baseline"), records):
+        assert doc["methods"][m]["trials"] == 1
+        assert doc["methods"][m]["overall"] == (1.0 if r.succeeded else 0.0)
+        assert doc["methods"][m]["per_area"] == {"3": doc["methods"][m]["overall"]}
