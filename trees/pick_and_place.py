@@ -24,7 +24,7 @@ Shape (recoveries are the later children of Selectors, in the order they are tri
                   Give up on the gripper    open, flag "gripper"
                 Lift (contact re-checked), Place (contact watched, open at the bin)
                 Mark success
-            Skip object                     open, retreat, say why (cause of the last failure)
+            Skip object                     safe?, open, retreat, say why (the last failure's cause)
         Arm fault recovery                  stop, recover, open, retreat, clear the latch
       Record outcome
 
@@ -163,8 +163,11 @@ def create_root(cfg: CellConfig, method: str = "novel") -> py_trees.behaviour.Be
     pick_or_skip = Selector("Pick or skip", memory=True, children=[
         RetryOnLostObject("Re-perceive if lost", pick_object(cfg, method), cfg),
         # The skip must always decide the attempt: a failed open or retreat here is noted in
-        # the display and left to the next attempt's ready pose.
+        # the display and left to the next attempt's ready pose. But a step that failed
+        # because a driver faulted (in this very tick, before the guard could see it) goes to
+        # the fault recovery instead: the guard is checked again first.
         Sequence("Skip object", memory=True, children=[
+            SafetyGuard("Still safe?", cfg),
             FailureIsSuccess("Open (best effort)", _open("Open gripper", cfg)),
             FailureIsSuccess("Retreat (best effort)", _retreat("Retreat", cfg)),
             SkipObject("Skip and say why", cfg),

@@ -1,0 +1,258 @@
+"""The pick-and-place tree's recovery branches, driven by scripted faults on mocked drivers.
+
+The mocks share a ManualClock that the loop advances by tree.tick_period_s per tick, so every
+motion, timeout and close happens in cell time. The IK, the trajectories, the perception and
+the grasp planner are the real ones.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import py_trees
+import pytest
+from py_trees.common import Status
+
+from bt_grasp.behaviours import keys
+from bt_grasp.behaviours.motion import make_solvers
+from bt_grasp.behaviours.testing import belt_frame
+from bt_grasp.config import CellConfig
+from bt_grasp.drivers.mock import ManualClock, MockArm, MockCamera, MockConveyor, MockGripper, mock_cell
+from bt_grasp.drivers.protocols import Cell
+from bt_grasp.kinematics import IKResult, wrap_angle
+from bt_grasp.trees.pick_and_place import create_root
+from bt_grasp.trees.runner import run_session
+
+BB = py_trees.blackboard.Blackboard
+# Few frames for the consistency check: the counter itself is tested in test_consistency.py.
+CFG = CellConfig().with_section("consistency", required_count=3, max_frames=10)
+BOX = ("box", (900, 1010), (60, 40), 20.0)  # x -0.07 m, y 0.44 m: well inside the reach
+# The same box turned: its grasp yaw is -0.55 rad, whose twin (+2.59 rad) the wrist also reaches
+# (the twin of +0.55 rad is beyond joint 7's limit).
+TURNED_BOX = ("box", (900, 1010), (60, 40), -20.0)
+MAX_TICKS = 20000
+
+
+class FixedModel:
+    def __init__(self, p: float) -> None:
+        self.p = p
+
+    def predict_proba_success(self, x_m: float, y_m: float, oz_rad: float) -> float:
+        return self.p
+
+
+class RefusingSolver:
+    """A real IKSolver that cannot solve some yaws (as if a wrist limit were in the way), or
+    any at all: an injected fake, not a patch."""
+
+    def __init__(self, real, refuse=lambda yaw: True) -> None:
+        self.real = real
+        self.refuse = refuse
+        self.calls = 0
+
+    def __getattr__(self, name):
+        return getattr(self.real, name)
+
+    def solve(self, x_m, y_m, z_m, yaw_rad, q_seed, try_equivalent_yaw=True, rng_seed=None):
+        self.calls += 1
+        yaws = [yaw_rad] + ([wrap_angle(yaw_rad + math.pi)] if try_equivalent_yaw else [])
+        for yaw in yaws:
+            if not self.refuse(yaw):
+                return self.real.solve(x_m, y_m, z_m, yaw, q_seed, try_equivalent_yaw=False,
+                                       rng_seed=rng_seed)
+        return IKResult(ok=False, q_rad=np.asarray(q_seed, dtype=float), reason="no_convergence",
+                        position_error_m=0.01, yaw_error_rad=0.0, iterations=0, yaw_used_rad=yaw_rad)
+
+
+@pytest.fixture(scope="module")
+def solvers():
+    return make_solvers(CFG)
+
+
+@pytest.fixture(autouse=True)
+def clean_blackboard():
+    BB.clear()
+    yield
+    BB.clear()
+
+
+def cell_with(gripper_script=(), arm=None, frames=None):
+    clock = ManualClock()
+    img = belt_frame(CFG, [BOX])
+    camera = MockCamera(frames if frames is not None else [img], clock=clock, repeat_last=True)
+    gripper = MockGripper(clock=clock)
+    gripper.contact_script(list(gripper_script))
+    arm = arm if arm is not None else MockArm(clock=clock)
+    arm.clock = clock
+    return mock_cell(camera=camera, arm=arm, gripper=gripper, clock=clock,
+                     conveyor=MockConveyor(polls_to_finish=3))
+
+
+def node(root, name):
+    return next(n for n in root.iterate() if n.name == name)
+
+
+def drive(cell, solvers, model=FixedModel(0.9), cfg=CFG, hook=None):
+    """Tick one attempt to its end; returns the root, its status and the records."""
+    records = []
+    root = create_root(cfg)
+    tree = py_trees.trees.BehaviourTree(root)
+    tree.setup(cell=cell, model=model, on_attempt=records.append, **solvers)
+    seen: dict[str, set] = {}
+    for _ in range(MAX_TICKS):
+        tree.tick()
+        for n in root.iterate():
+            seen.setdefault(n.name, set()).add(n.status)
+        if hook is not None:
+            hook(root, cell)
+        if root.status in (Status.SUCCESS, Status.FAILURE):
+            return root, records, seen
+        cell.clock.sleep(cfg.tree.tick_period_s)
+    raise AssertionError("the attempt did not end")
+
+
+def test_the_normal_path_picks_and_places(solvers):
+    cell = cell_with([True])
+    root, records, seen = drive(cell, solvers)
+    assert root.status == Status.SUCCESS
+    assert [r.outcome for r in records] == ["success"]
+    assert cell.gripper.call_names() == ["open", "close", "open"]  # open, grip, release at the bin
+    assert len(cell.arm.trajectories) == 4  # approach, descend, lift, to the bin
+    assert Status.SUCCESS not in seen["Skip and say why"]
+
+
+def test_ik_fails_at_the_grasp_yaw_then_the_equivalent_yaw_works(solvers):
+    yaw_seen = {}
+
+    def refuse_first_yaw(yaw):
+        first = yaw_seen.setdefault("first", yaw)
+        return abs(wrap_angle(yaw - first)) < 1e-9
+
+    direct = RefusingSolver(solvers["solver_direct"], refuse_first_yaw)
+    cell = cell_with([True], frames=[belt_frame(CFG, [TURNED_BOX])])
+    root, records, _ = drive(cell, {**solvers, "solver_direct": direct})
+    assert records[0].outcome == "success"
+    plan = BB.storage[keys.MOTION_PICK]
+    assert abs(wrap_angle(plan.yaw_used_rad - yaw_seen["first"] - math.pi)) < 1e-9
+    assert "yaw used" in node(root, "Plan approach").feedback_message
+
+
+def test_ik_fails_from_the_current_seed_then_the_restarts_branch_plans_it(solvers):
+    direct = RefusingSolver(solvers["solver_direct"])  # refuses everything
+    cell = cell_with([True])
+    root, records, seen = drive(cell, {**solvers, "solver_direct": direct})
+    assert records[0].outcome == "success"
+    assert Status.FAILURE in seen["Best grasp"]
+    assert Status.SUCCESS in seen["Other IK seeds"]
+    assert BB.storage[keys.MOTION_IK_TRIES] == 2
+
+
+def test_unreachable_everywhere_skips_the_object_and_says_why(solvers):
+    never = RefusingSolver(solvers["solver_direct"])
+    cell = cell_with()
+    root, records, seen = drive(cell, {"solver": never, "solver_direct": never})
+    assert root.status == Status.SUCCESS  # the attempt ended, decided...
+    assert (records[0].outcome, records[0].failure_cause) == ("failure", "ik")  # ...as a failure
+    assert cell.conveyor.called("advance") == [(CFG.tree.conveyor_advance_m,)]
+    skip = node(root, "Skip and say why")
+    assert skip.feedback_message.startswith("skipping the object at (") and "(ik)" in skip.feedback_message
+    assert len(BB.storage[keys.PERCEPTION_SKIPPED]) == 1
+    assert cell.arm.trajectories == []  # nothing moved
+
+
+def test_gate_failure_tries_next_best_then_conveyor_then_skips(solvers):
+    cell = cell_with()
+    root, records, seen = drive(cell, solvers, model=FixedModel(0.2))
+    assert (records[0].outcome, records[0].failure_cause) == ("failure", "gate")
+    assert records[0].predicted_probability == 0.2
+    assert Status.FAILURE in seen["Next-best grasp (<= 4)"]
+    assert cell.conveyor.called("advance") == [(CFG.tree.conveyor_advance_m,)]
+    assert "P(success) 0.20 < 0.50" in BB.storage[keys.OUTCOME_REASON]
+    assert cell.arm.trajectories == []
+
+
+def test_gripper_fails_once_then_the_re_close_holds(solvers):
+    cell = cell_with([False, True])
+    root, records, seen = drive(cell, solvers)
+    assert records[0].outcome == "success"
+    assert BB.storage[keys.GRIPPER_CLOSE_ATTEMPTS] == 2
+    assert cell.gripper.call_names() == ["open", "close", "open", "close", "open"]
+    assert Status.SUCCESS in seen["Re-close (<= 2)"]
+    # back off and re-descend: two more vertical motions than the normal path
+    assert len(cell.arm.trajectories) == 6
+
+
+def test_gripper_fails_every_time_then_gives_up_without_claiming_success(solvers):
+    n = CFG.gripper.max_close_retries + 1
+    cell = cell_with(["no_close"] * n)
+    root, records, seen = drive(cell, solvers)
+    assert (records[0].outcome, records[0].failure_cause) == ("failure", "gripper")
+    assert BB.storage[keys.OUTCOME_RESULT] == "failure"
+    assert BB.storage[keys.GRIPPER_CLOSE_ATTEMPTS] == n
+    assert Status.SUCCESS not in seen["Mark success"] and Status.INVALID in seen["Lift"]
+    assert f"no contact after {n} close(s)" in BB.storage[keys.OUTCOME_REASON]
+    assert len(BB.storage[keys.PERCEPTION_SKIPPED]) == 1
+    assert np.allclose(cell.arm.state().q_rad, CFG.motion.home_q_rad, atol=1e-6)  # retreated
+
+
+def test_arm_faults_mid_motion_then_the_tree_recovers_to_the_safe_pose(solvers):
+    clock = ManualClock()
+    arm = MockArm(clock=clock)
+    arm.fail_next("reflex: cartesian_reflex", after_polls=20)  # during the approach
+    cell = cell_with([True], arm=arm)
+    root, records, seen = drive(cell, solvers)
+    assert (records[0].outcome, records[0].failure_cause) == ("failure", "other")
+    assert "reflex: cartesian_reflex" in BB.storage[keys.OUTCOME_REASON]
+    names = arm.call_names()
+    assert names.index("stop") < names.index("recover")
+    assert BB.storage[keys.CELL_FAULT] is None  # cleared after the retreat
+    assert np.allclose(arm.state().q_rad, CFG.motion.home_q_rad, atol=1e-6)
+    assert Status.SUCCESS in seen["Arm fault recovery"]
+    # and the next attempt picks the object
+    BB.storage.pop(keys.CELL_FAULT)
+    root2, records2, _ = drive(cell, solvers)
+    assert records2[0].outcome == "success"
+
+
+def test_object_lost_during_lift_stops_and_re_perceives(solvers):
+    cell = cell_with([True, True])
+    dropped = []
+
+    def drop_during_lift(root, cell):
+        if not dropped and node(root, "Lift").status == Status.RUNNING:
+            cell.gripper.set_state(taxels_n=0.0)  # the object slips out
+            dropped.append(True)
+
+    root, records, seen = drive(cell, solvers, hook=drop_during_lift)
+    assert dropped and records[0].outcome == "success"  # the second try held
+    assert Status.FAILURE in seen["Lift"]
+    assert BB.storage[keys.GRIPPER_CLOSE_ATTEMPTS] == 2
+    assert "stop" in cell.arm.call_names()
+
+
+def test_external_stop_halts_the_arm_on_the_next_tick(solvers):
+    cell = cell_with([True])
+    state = {}
+
+    def stop_during_approach(root, cell):
+        if "stopped" not in state and node(root, "Approach").status == Status.RUNNING:
+            BB.storage[keys.CELL_STOP] = True
+            state["stopped"] = len(cell.arm.calls)
+
+    root, records, seen = drive(cell, solvers, hook=stop_during_approach)
+    assert root.status == Status.FAILURE and records == []  # not decided by the tree
+    after = [n for n, _ in cell.arm.calls[state["stopped"]:]]
+    assert "stop" in after and "start" not in after and "recover" not in after
+    assert not cell.arm.state().moving
+
+
+def test_the_runner_counts_each_outcome(solvers):
+    m = cell_with([False, False, False])  # the first attempt gives up on the gripper
+    # No conveyor: the mock camera's picture would not move with a mock belt.
+    cell = Cell(camera=m.camera, arm=m.arm, gripper=m.gripper, clock=m.clock, conveyor=None)
+    summary = run_session(cell, CFG, picks=2, model=FixedModel(0.9), solvers=solvers)
+    # attempt 2 ignores the skipped object: the belt (one object) has nothing else
+    assert summary.picks == 2 and summary.succeeded == 0
+    assert summary.failures == {"gripper": 1, "perception": 1}
+    assert summary.false_successes is None  # no ground truth on mocks
+    assert set(summary.to_json()) == {"picks", "succeeded", "failures", "cycle_s_median", "false_successes"}
