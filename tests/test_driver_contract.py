@@ -253,7 +253,7 @@ def _gripper_mock() -> Harness:
 def _gripper_serial() -> Harness:
     emu = GripperEmulator(speed_m_s=0.5).start()
     cfg = RealConfig(serial_read_timeout_s=0.005, reply_timeout_s=0.05,
-                     taxel_stream_period_s=0.005, stale_timeout_s=0.25)
+                     taxel_stream_period_s=0.005, stale_timeout_s=0.5)
     g = SerialGripper(cfg, GripperConfig(), port=emu.port)
     g.connect()
 

@@ -274,3 +274,23 @@ def test_real_cell_builds_every_driver_from_the_config_without_connecting(clock,
     assert cell.conveyor is None and lib.robots == []  # nothing connected yet
     cell.arm.connect()
     assert lib.robots[0].fci_hostname == cfg.real.robot_host
+
+
+@pytest.mark.hardware
+def test_real_arm_reports_its_state():
+    """On the real cell: BT_GRASP_ROBOT_HOST=172.16.0.2 pytest -m hardware (no motion)."""
+    import os
+
+    host = os.environ.get("BT_GRASP_ROBOT_HOST")
+    if not host:
+        pytest.skip("set BT_GRASP_ROBOT_HOST (and BT_GRASP_FRANKA_BACKEND) for the real arm")
+    cfg = CellConfig().with_section(
+        "real", robot_host=host,
+        franka_backend=os.environ.get("BT_GRASP_FRANKA_BACKEND", "panda_py"))
+    arm = make_franka_arm(cfg)
+    arm.connect()
+    try:
+        s = arm.state()
+        assert s.q_rad.shape == (7,) and s.fault is None
+    finally:
+        arm.disconnect()

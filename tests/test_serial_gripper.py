@@ -23,7 +23,7 @@ WIDTH_ATOL_M = 2e-5  # two wire units (0.01 mm)
 FORCE_ATOL_N = 7 * 1e-3  # one mN per taxel of quantisation
 # Short protocol timings so the fault tests finish quickly; the ratios are the defaults'.
 FAST = RealConfig(serial_read_timeout_s=0.005, reply_timeout_s=0.05, command_retries=2,
-                  taxel_stream_period_s=0.005, stale_timeout_s=0.25)
+                  taxel_stream_period_s=0.005, stale_timeout_s=0.5)
 
 
 def wait_for(predicate, timeout_s: float = WAIT_S) -> bool:
@@ -326,3 +326,20 @@ def test_emulator_pty_is_a_raw_byte_pipe(emulator):
         assert gp.decode_status(status.payload).width_m == pytest.approx(0.12)
     finally:
         os.close(fd)
+
+
+@pytest.mark.hardware
+def test_real_board_streams_status_and_opens():
+    """On the real cell: BT_GRASP_GRIPPER_PORT=/dev/ttyACM0 pytest -m hardware."""
+    port = os.environ.get("BT_GRASP_GRIPPER_PORT")
+    if not port:
+        pytest.skip("set BT_GRASP_GRIPPER_PORT to the board's serial port")
+    g = SerialGripper(RealConfig(gripper_port=port))
+    g.connect()
+    try:
+        assert g.state().taxels_n.shape == (2, 7)
+        g.open()
+        assert wait_status(g, MotionStatus.SUCCEEDED, MotionStatus.FAILED) \
+            is MotionStatus.SUCCEEDED
+    finally:
+        g.disconnect()
