@@ -8,6 +8,7 @@ import sys
 # Benchmark modules of this package.
 BENCH_MODULES = (
     "sim",
+    "ik",
 )
 
 
