@@ -7,6 +7,7 @@ import sys
 
 # Benchmark modules of this package.
 BENCH_MODULES = (
+    "serial",
     "sim",
     "ik",
 )

@@ -81,7 +81,8 @@ class SerialGripper:
         self._last_keepalive_s = 0.0
         self._unplugged: str | None = None
         self._stale: str | None = None
-        self.frames_received = 0
+        self.frames_received = 0  # valid frames of any kind
+        self.status_received = 0  # of which STATUS (streamed or asked for)
 
     # ----------------------------------------------------------------- lifecycle
     def connect(self) -> None:
@@ -265,6 +266,7 @@ class SerialGripper:
         try:
             if frame.cmd == gp.Resp.STATUS:
                 self._status = gp.decode_status(frame.payload)
+                self.status_received += 1
                 self._pending.pop(frame.seq, None)  # a STATUS request's reply
                 m = self._motion
                 if m is not None and not m.acked and m.failed is None \
