@@ -31,7 +31,7 @@ def arm():
 
 def _mj_fk(mj, q):
     model, data = mj
-    data.qpos[:] = 0.0
+    data.qpos[:] = model.qpos0  # objects (free joints) at rest, fingers closed
     for name, v in zip(ARM_JOINTS, q):
         data.qpos[model.jnt_qposadr[model.joint(name).id]] = v
     mujoco.mj_kinematics(model, data)
@@ -77,3 +77,20 @@ def test_tcp_is_0_1034_m_beyond_the_hand_along_its_z(mj):
     p_tcp, _ = got[TCP_FRAME]
     np.testing.assert_allclose(p_tcp, p_hand + R_hand @ [0.0, 0.0, 0.1034], atol=1e-12)
     np.testing.assert_allclose(p_tcp, [0.3069, 0.0, 0.4869], atol=1e-4)
+
+
+def test_the_simulated_cell_uses_the_same_arm(arm):
+    """The cell the sim drivers run (belt, gripper, objects added) keeps the IK's kinematics."""
+    from bt_grasp.config import CellConfig
+    from bt_grasp.drivers.sim.scene import build_scene
+
+    model = build_scene(CellConfig()).model
+    mj = (model, mujoco.MjData(model))
+    data = arm.new_data()
+    rng = np.random.default_rng(12)
+    for q in [Q_READY] + [rng.uniform(arm.q_lower_rad, arm.q_upper_rad) for _ in range(50)]:
+        pin.framesForwardKinematics(arm.model, data, q)
+        T = data.oMf[arm.tcp_frame_id]
+        p_mj, R_mj = _mj_fk(mj, q)[TCP_FRAME]
+        assert np.linalg.norm(T.translation - p_mj) < FK_ATOL_M
+        assert np.max(np.abs(T.rotation - R_mj)) < ROT_ATOL
