@@ -217,8 +217,8 @@ def test_franky_reflex_surfaces_at_join_motion_as_a_fault(fr3, clock):
     arm.start(linear_trajectory(Q0, Q1, 1.0))
     clock.advance(0.1)
     robot.inject_reflex("joint_reflex")
-    assert arm.poll() is MotionStatus.FAILED
-    s = arm.state()
+    s = arm.state()  # the state shows the fault without a poll first
+    assert s.fault is not None and arm.poll() is MotionStatus.FAILED
     assert "ControlException" in s.fault and "joint_reflex" in s.fault
     assert 0 < np.linalg.norm(s.q_rad - Q0) < np.linalg.norm(Q1 - Q0)
     clock.advance(10.0)

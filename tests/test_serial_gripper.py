@@ -343,3 +343,18 @@ def test_real_board_streams_status_and_opens():
             is MotionStatus.SUCCEEDED
     finally:
         g.disconnect()
+
+
+def test_serial_bench_recovers_every_frame_and_loses_no_command(capsys):
+    import argparse
+    import json
+
+    from bt_grasp.bench import serial as bench
+
+    parser = argparse.ArgumentParser()
+    bench.add_parser(parser.add_subparsers())
+    args = parser.parse_args(["serial", "--frames", "300", "--commands", "5", "--json"])
+    assert args.func(args) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["frames_recovered"] == [300, 300, 300]
+    assert out["commands_lost"] == 0 and out["command_latency_ms_median"] > 0

@@ -270,6 +270,8 @@ class FrankyArm(_FrankaArmBase):
 
     def state(self) -> ArmState:
         self._require_connected()
+        if self._status is MotionStatus.RUNNING:
+            self.poll()  # franky keeps a control-thread error until join_motion: surface it
         js = self._robot.current_joint_state
         return ArmState(q_rad=np.array(js.position, dtype=float),
                         dq_rad_s=np.array(js.velocity, dtype=float),
