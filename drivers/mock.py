@@ -35,17 +35,19 @@ from typing import Any, Iterable, Sequence
 
 import numpy as np
 
+from bt_grasp.config import GripperConfig, MotionConfig
 from bt_grasp.drivers.protocols import (PADS, TAXELS_PER_PAD, ArmState, Cell, Frame, GripperState,
                                         MotionStatus)
 from bt_grasp.errors import DriverError
 from bt_grasp.motion import JointTrajectory
 
-# q_ready of the Panda (STACK.md): a mock arm starts there unless told otherwise.
-Q_READY_RAD = (0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0, np.pi / 2, np.pi / 4)
-# A trajectory must start this close to the arm's configuration (per joint). The real drivers
-# take theirs from the config ([real] start_tolerance_rad); the mock's default is the same.
+# The home (q_ready) pose of the config: a mock arm starts there unless told otherwise.
+Q_READY_RAD = MotionConfig().home_q_rad
+# A trajectory must start this close to the arm's configuration (per joint). Stricter than the
+# real drivers' [real] start_tolerance_rad on purpose: a behaviour that plans from a stale
+# configuration is caught in its unit tests.
 DEFAULT_START_TOLERANCE_RAD = 1e-3
-DEFAULT_MAX_OPENING_M = 0.12  # GripperConfig.max_opening_m
+DEFAULT_MAX_OPENING_M = GripperConfig().max_opening_m
 DEFAULT_CONTACT_FORCE_N = 5.0  # per pad when a close finds an object: above the 1 N threshold
 DEFAULT_OBJECT_WIDTH_M = 0.05  # where the fingers stop on a scripted object
 

@@ -36,7 +36,10 @@ from typing import Any, Sequence
 
 import numpy as np
 
-Q_START_RAD = (0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0, np.pi / 2, np.pi / 4)
+from bt_grasp.config import MotionConfig
+
+# panda-py's JOINT_POSITION_START, which is also the config's home pose.
+Q_START_RAD = MotionConfig().home_q_rad
 # franky's FR3 defaults (README, "Robot"): joint velocity limits, rad/s.
 FR3_JOINT_VELOCITY_LIMIT_RAD_S = (2.62, 2.62, 2.62, 2.62, 5.26, 4.18, 5.26)
 

@@ -33,10 +33,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bt_grasp.config import GripperConfig
 from bt_grasp.drivers.protocols import PADS, TAXELS_PER_PAD
 from bt_grasp.drivers.real import gripper_protocol as gp
 
-DEFAULT_MAX_OPENING_M = 0.12
+DEFAULT_MAX_OPENING_M = GripperConfig().max_opening_m
 DEFAULT_SPEED_M_S = 0.2  # finger closing speed (both fingers together)
 DEFAULT_TICK_S = 0.002  # the emulator's loop period (select timeout)
 # Force distribution over a pad's 7 taxels when an object presses on its middle: the centre
