@@ -1,8 +1,8 @@
 """Every blackboard key of the pick-and-place tree, one namespace per concern.
 
-Behaviours import these constants instead of writing string literals. :data:`KEYS` describes
-each key (type, writers, readers); docs/blackboard.md is the same table for people and
-tests/test_behaviour_keys.py keeps the two in step.
+Behaviours import these constants instead of writing string literals. :data:`KEYS` gives each
+key's type and meaning; docs/blackboard.md is the table for people (with the writers and readers
+collected from the behaviours' declarations) and tests/test_behaviour_keys.py keeps it in step.
 """
 from __future__ import annotations
 
@@ -44,62 +44,42 @@ OUTCOME_RECORD = "/outcome/record"  # the AttemptRecord of the finished attempt
 class KeyInfo:
     name: str
     type: str
-    writers: tuple[str, ...]
-    readers: tuple[str, ...]
     meaning: str
 
 
+# Who writes and reads each key is not listed here: it is collected from the behaviours'
+# declared READS / WRITES (bt_grasp.trees.pick_and_place.blackboard_table), so it cannot drift.
 KEYS: tuple[KeyInfo, ...] = (
-    KeyInfo(PERCEPTION_SCENE, "ScenePlan | None", ("Perceive",), ("ConsistencyCheck",),
-            "the newest frame's perception and grasp plan"),
-    KeyInfo(PERCEPTION_FRAMES, "int", ("Perceive", "StartAttempt"), ("Perceive",),
-            "frames processed in this attempt"),
-    KeyInfo(PERCEPTION_SKIPPED, "tuple[tuple[float, float], ...]", ("SkipObject", "AdvanceConveyor", "StartAttempt"),
-            ("Perceive", "AdvanceConveyor"), "base-frame (x, y) of skipped objects; Perceive ignores them"),
-    KeyInfo(GRASP_CONFIRMED, "ScenePlan", ("ConsistencyCheck",),
-            ("NextBestGrasp", "SkipObject"), "the plan whose best grasp came back N times"),
-    KeyInfo(GRASP_INDEX, "int", ("ConsistencyCheck", "NextBestGrasp"), ("NextBestGrasp",),
-            "index of the current candidate in confirmed.robot_candidates"),
-    KeyInfo(GRASP_CURRENT, "RobotGrasp", ("ConsistencyCheck", "NextBestGrasp"),
-            ("StabilityGate", "PlanApproach", "MoveVertical", "RecordOutcome"),
-            "the grasp being tried, base frame"),
-    KeyInfo(GRASP_PROBABILITY, "float", ("StabilityGate",), ("RecordOutcome",),
-            "the stability model's success probability for the current grasp"),
-    KeyInfo(MOTION_PICK, "PickPlan", ("PlanApproach",), ("Move", "MoveVertical", "RecordOutcome"),
-            "approach / descend / lift trajectories of the current grasp"),
-    KeyInfo(MOTION_IK_TRIES, "int", ("PlanApproach", "StartAttempt"), ("PlanApproach",),
-            "IK plans tried in this attempt"),
-    KeyInfo(GRIPPER_CONTACT, "bool", ("TactileCheck", "Lift", "Place"), ("RecordOutcome",),
-            "both pads above contact_threshold_n at the last check"),
-    KeyInfo(GRIPPER_PAD_FORCES, "tuple[float, float]", ("TactileCheck", "Lift", "Place"), (),
-            "the pads' total forces (N) at the last check"),
-    KeyInfo(GRIPPER_CLOSE_ATTEMPTS, "int", ("CloseGripper", "StartAttempt"), ("CloseGripper",),
-            "closes commanded in this attempt"),
-    KeyInfo(CELL_FAULT, "str | None", ("SafetyGuard", "ClearFault"), ("SafetyGuard", "MarkFailure"),
-            "a latched driver fault; the guard fails while it is set"),
-    KeyInfo(CELL_STOP, "bool", ("runner",), ("SafetyGuard", "NotStopped"),
-            "an external stop was requested"),
-    KeyInfo(OUTCOME_RESULT, "str | None", ("MarkSuccess", "MarkFailure", "StartAttempt"),
-            ("RecordOutcome", "runner"), "\"success\" or \"failure\" once the attempt is decided"),
-    KeyInfo(OUTCOME_CAUSE, "str", ("Perceive", "ConsistencyCheck", "StabilityGate", "PlanApproach",
-                                   "Move", "TactileCheck", "Lift", "Place", "MarkFailure", "StartAttempt"),
-            ("RetryOnLostObject", "MarkFailure", "RecordOutcome"),
-            "failure cause of the last failed step (records.FAILURE_CAUSES)"),
-    KeyInfo(OUTCOME_REASON, "str", ("the same as /outcome/cause",), ("MarkFailure", "RecordOutcome", "runner"),
-            "the last failure's reason, for a person"),
-    KeyInfo(OUTCOME_STARTED, "float", ("StartAttempt",), ("RecordOutcome", "runner"),
-            "cell-clock time (s) the attempt began"),
-    KeyInfo(OUTCOME_RECORD, "AttemptRecord", ("RecordOutcome",), ("runner",),
-            "the finished attempt's record"),
+    KeyInfo(PERCEPTION_SCENE, "ScenePlan or None", "the newest frame's perception and grasp plan"),
+    KeyInfo(PERCEPTION_FRAMES, "int", "frames processed in this attempt"),
+    KeyInfo(PERCEPTION_SKIPPED, "tuple[tuple[float, float], ...]",
+            "base-frame (x, y) of objects given up on; perception ignores them (session-long)"),
+    KeyInfo(GRASP_CONFIRMED, "ScenePlan", "the plan whose best grasp came back N times"),
+    KeyInfo(GRASP_INDEX, "int", "index of the current candidate in confirmed.robot_candidates"),
+    KeyInfo(GRASP_CURRENT, "RobotGrasp", "the grasp being tried, base frame"),
+    KeyInfo(GRASP_PROBABILITY, "float", "the stability model's success probability for it"),
+    KeyInfo(MOTION_PICK, "PickPlan or None", "approach / descend / lift trajectories of the current grasp"),
+    KeyInfo(MOTION_IK_TRIES, "int", "pick plans tried in this attempt"),
+    KeyInfo(GRIPPER_CONTACT, "bool", "both pads above contact_threshold_n at the last check"),
+    KeyInfo(GRIPPER_PAD_FORCES, "tuple[float, float]", "the pads' total forces (N) at the last check"),
+    KeyInfo(GRIPPER_CLOSE_ATTEMPTS, "int", "closes commanded in this attempt"),
+    KeyInfo(CELL_FAULT, "str or None", "a latched driver fault; the guard fails while it is set (session-long)"),
+    KeyInfo(CELL_STOP, "bool", "an external stop was requested (the runner sets it on Ctrl-C)"),
+    KeyInfo(OUTCOME_RESULT, "str or None", "\"success\" or \"failure\" once the attempt is decided"),
+    KeyInfo(OUTCOME_CAUSE, "str", "cause of the last failed step (bt_grasp.records.FAILURE_CAUSES)"),
+    KeyInfo(OUTCOME_REASON, "str", "the last failure's reason, for a person"),
+    KeyInfo(OUTCOME_STARTED, "float", "cell-clock time (s) the attempt began"),
+    KeyInfo(OUTCOME_RECORD, "AttemptRecord or None", "the finished attempt's record"),
 )
 
 ALL_KEYS: tuple[str, ...] = tuple(k.name for k in KEYS)
 
 
-def markdown_table() -> str:
-    """docs/blackboard.md's table, generated from :data:`KEYS`."""
+def markdown_table(writers: dict[str, set[str]], readers: dict[str, set[str]]) -> str:
+    """The table of docs/blackboard.md: one row per key, writers and readers by class name."""
     lines = ["| key | type | writers | readers | meaning |", "|---|---|---|---|---|"]
     for k in KEYS:
-        lines.append(f"| `{k.name}` | `{k.type}` | {', '.join(k.writers)} | "
-                     f"{', '.join(k.readers) or '-'} | {k.meaning} |")
+        w = ", ".join(sorted(writers.get(k.name, ()))) or "-"
+        r = ", ".join(sorted(readers.get(k.name, ()))) or "-"
+        lines.append(f"| `{k.name}` | `{k.type}` | {w} | {r} | {k.meaning} |")
     return "\n".join(lines)

@@ -113,7 +113,7 @@ class MarkFailure(CellBehaviour):
 class SkipObject(MarkFailure):
     """Give up on this object and say so: it is marked failed and later perception ignores it."""
 
-    READS = MarkFailure.READS + (keys.GRASP_CURRENT, keys.PERCEPTION_SKIPPED, keys.PERCEPTION_SCENE)
+    READS = MarkFailure.READS + (keys.GRASP_CURRENT, keys.PERCEPTION_SKIPPED)
     WRITES = MarkFailure.WRITES + (keys.PERCEPTION_SKIPPED,)
 
     def update(self) -> Status:
@@ -170,8 +170,8 @@ class RecordOutcome(CellBehaviour):
     names the object (the simulated cell knows; a real cell leaves it empty).
     """
 
-    READS = (keys.OUTCOME_RESULT, keys.OUTCOME_STARTED, keys.GRASP_CURRENT, keys.GRASP_PROBABILITY,
-             keys.MOTION_PICK)
+    READS = (keys.OUTCOME_RESULT, keys.OUTCOME_STARTED, keys.OUTCOME_CAUSE, keys.GRASP_CURRENT,
+             keys.GRASP_PROBABILITY)
     WRITES = (keys.OUTCOME_RECORD,)
 
     def __init__(self, name: str, cfg: CellConfig, method: str = "novel") -> None:

@@ -66,8 +66,6 @@ class StopArm(CellBehaviour):
 class RecoverArm(CellBehaviour):
     """``arm.recover()`` up to ``tree.max_recover_attempts`` ticks; FAILURE (cause "other") after."""
 
-    READS = (keys.CELL_FAULT,)
-
     def initialise(self) -> None:
         self.tries = 0
 

@@ -32,10 +32,13 @@ A failed pick is never a success: only Mark success, after Lift and Place, decid
 """
 from __future__ import annotations
 
+import inspect
+
 import py_trees
 from py_trees.decorators import FailureIsSuccess
 from py_trees.composites import Selector, Sequence
 
+from bt_grasp.behaviours import keys
 from bt_grasp.behaviours.base import CAUSE_GRIPPER, CAUSE_IK, CAUSE_OTHER
 from bt_grasp.behaviours.conveyor import AdvanceConveyor
 from bt_grasp.behaviours.gate import StabilityGate
@@ -183,3 +186,39 @@ def create_root(cfg: CellConfig, method: str = "novel") -> py_trees.behaviour.Be
         attempt,
         RecordOutcome("Record outcome", cfg, method),
     ])
+
+
+# The runner writes these itself (trees/runner.py).
+RUNNER_WRITES = (keys.CELL_STOP,)
+RUNNER_READS = (keys.OUTCOME_RESULT, keys.OUTCOME_STARTED, keys.OUTCOME_REASON, keys.OUTCOME_RECORD)
+
+
+def _reports_failures(cls: type) -> bool:
+    """Whether a behaviour class (or a base of it) ends with ``self.fail(cause, ...)``."""
+    for klass in cls.__mro__:
+        if klass.__module__.startswith("bt_grasp.behaviours") and klass.__name__ != "CellMixin":
+            source = inspect.getsource(klass)
+            if "self.fail(" in source or "self.set(keys.OUTCOME_CAUSE" in source:
+                return True
+    return False
+
+
+def blackboard_table(cfg: CellConfig | None = None) -> str:
+    """docs/blackboard.md's table, from the declared READS / WRITES of the tree's behaviours."""
+    root = create_root(cfg if cfg is not None else CellConfig())
+    writers: dict[str, set[str]] = {}
+    readers: dict[str, set[str]] = {}
+    for node in root.iterate():
+        name = type(node).__name__
+        for key in getattr(node, "WRITES", ()):
+            writers.setdefault(key, set()).add(name)
+        for key in getattr(node, "READS", ()):
+            readers.setdefault(key, set()).add(name)
+        if _reports_failures(type(node)):
+            for key in (keys.OUTCOME_CAUSE, keys.OUTCOME_REASON):
+                writers.setdefault(key, set()).add(name)
+    for key in RUNNER_WRITES:
+        writers.setdefault(key, set()).add("runner")
+    for key in RUNNER_READS:
+        readers.setdefault(key, set()).add("runner")
+    return keys.markdown_table(writers, readers)

@@ -1,0 +1,141 @@
+"""Move (a stored segment), MoveToPose and MoveVertical with a mocked arm in cell time."""
+from __future__ import annotations
+
+import numpy as np
+import py_trees
+import pytest
+from py_trees.common import Status
+
+from bt_grasp.behaviours import keys
+from bt_grasp.behaviours.motion import Move, MoveToPose, MoveVertical, make_solvers
+from bt_grasp.behaviours.testing import tick, tick_until_done
+from bt_grasp.config import CellConfig
+from bt_grasp.drivers.mock import ManualClock, MockArm, mock_cell
+from bt_grasp.motion import PickPlan, plan_joint_motion
+
+CFG = CellConfig()
+BB = py_trees.blackboard.Blackboard
+HOME = np.asarray(CFG.motion.home_q_rad)
+ELSEWHERE = HOME + np.array([0.3, 0.1, 0.0, 0.2, 0.0, -0.1, 0.4])
+Q_ATOL_RAD = 1e-9
+Z_ATOL_M = 2e-3
+
+
+@pytest.fixture(scope="module")
+def solvers():
+    return make_solvers(CFG)
+
+
+@pytest.fixture(autouse=True)
+def clean_blackboard():
+    BB.clear()
+    yield
+    BB.clear()
+
+
+def arm_and_cell(q=None):
+    clock = ManualClock()
+    arm = MockArm(q_rad=q, clock=clock)
+    return arm, mock_cell(arm=arm, clock=clock)
+
+
+def stored(q_from, q_to):
+    traj = plan_joint_motion(q_from, q_to, CFG.motion)
+    BB.storage[keys.MOTION_PICK] = PickPlan(True, "", traj, None, None, q_to, 0.0)
+    return traj
+
+
+def test_move_follows_the_stored_approach_and_succeeds_at_its_end(solvers):
+    arm, cell = arm_and_cell()
+    traj = stored(HOME, ELSEWHERE)
+    b = Move("Approach", CFG, "approach")
+    b.setup(cell=cell, **solvers)
+    assert tick(b) == Status.RUNNING
+    assert arm.trajectories == [traj]
+    assert b.feedback_message == f"0.00 / {traj.duration_s:.2f} s"
+    status, _ = tick_until_done(b, cell.clock)
+    assert status == Status.SUCCESS and b.feedback_message.startswith("arrived in ")
+    np.testing.assert_allclose(arm.state().q_rad, ELSEWHERE, atol=Q_ATOL_RAD)
+
+
+def test_a_stored_segment_is_replanned_when_the_arm_is_not_at_its_start(solvers):
+    arm, cell = arm_and_cell(q=HOME + 0.01)
+    stored(HOME, ELSEWHERE)
+    b = Move("Approach", CFG, "approach")
+    b.setup(cell=cell, **solvers)
+    tick(b)
+    np.testing.assert_allclose(arm.trajectories[0].q_rad[0], HOME + 0.01, atol=Q_ATOL_RAD)
+    np.testing.assert_allclose(arm.trajectories[0].q_rad[-1], ELSEWHERE, atol=Q_ATOL_RAD)
+
+
+def test_an_arm_fault_is_failure_with_the_fault(solvers):
+    arm, cell = arm_and_cell()
+    arm.fail_next("reflex: joint_velocity", after_polls=3)
+    stored(HOME, ELSEWHERE)
+    b = Move("Approach", CFG, "approach")
+    b.setup(cell=cell, **solvers)
+    status, n = tick_until_done(b, cell.clock)
+    assert (status, n) == (Status.FAILURE, 3)
+    assert b.feedback_message == "arm failed: reflex: joint_velocity"
+    assert BB.storage[keys.OUTCOME_CAUSE] == "other"
+
+
+def test_preempted_move_stops_the_arm(solvers):
+    arm, cell = arm_and_cell()
+    stored(HOME, ELSEWHERE)
+    b = Move("Approach", CFG, "approach")
+    b.setup(cell=cell, **solvers)
+    tick(b)
+    cell.clock.advance(0.2)
+    b.stop(Status.INVALID)
+    assert arm.call_names() == ["start", "stop"]
+    assert not arm.state().moving
+
+
+def test_no_stored_plan_is_failure_without_moving(solvers):
+    arm, cell = arm_and_cell()
+    b = Move("Approach", CFG, "approach")
+    b.setup(cell=cell, **solvers)
+    assert tick(b) == Status.FAILURE and b.feedback_message == "no approach trajectory planned"
+    assert arm.call_names() == []
+
+
+def test_move_to_pose_goes_home_or_is_already_there(solvers):
+    arm, cell = arm_and_cell(q=ELSEWHERE)
+    b = MoveToPose("Ready pose", CFG)
+    b.setup(cell=cell, **solvers)
+    assert tick_until_done(b, cell.clock)[0] == Status.SUCCESS
+    np.testing.assert_allclose(arm.state().q_rad, HOME, atol=Q_ATOL_RAD)
+    assert tick(b) == Status.SUCCESS and b.feedback_message == "already there"
+    assert len(arm.trajectories) == 1
+
+
+def test_vertical_moves_keep_x_y_yaw_and_reach_their_heights(solvers):
+    solver = solvers["solver"]
+    arm, cell = arm_and_cell()
+    k = CFG.kinematics
+    p0, yaw0 = solver.fk(HOME)
+    down = MoveVertical("Descend", CFG, "grasp")
+    down.setup(cell=cell, **solvers)
+    assert tick_until_done(down, cell.clock, max_ticks=5000)[0] == Status.SUCCESS
+    p1, yaw1 = solver.fk(arm.state().q_rad)
+    assert p1[2] == pytest.approx(k.belt_height_m + k.grasp_height_m, abs=Z_ATOL_M)
+    assert p1[:2] == pytest.approx(p0[:2], abs=Z_ATOL_M) and yaw1 == pytest.approx(yaw0, abs=1e-2)
+    back = MoveVertical("Back off", CFG, "back_off")
+    back.setup(cell=cell, **solvers)
+    assert tick_until_done(back, cell.clock, max_ticks=5000)[0] == Status.SUCCESS
+    p2, _ = solver.fk(arm.state().q_rad)
+    assert p2[2] - p1[2] == pytest.approx(CFG.gripper.back_off_m, abs=Z_ATOL_M)
+    clear = MoveVertical("Lift clear", CFG, "clear")
+    clear.setup(cell=cell, **solvers)
+    assert tick_until_done(clear, cell.clock, max_ticks=5000)[0] == Status.SUCCESS
+    p3, _ = solver.fk(arm.state().q_rad)
+    assert p3[2] == pytest.approx(k.belt_height_m + k.approach_height_m, abs=Z_ATOL_M)
+    assert tick(clear) == Status.SUCCESS and clear.feedback_message == "already there"
+
+
+def test_unknown_segments_and_targets_are_refused():
+    with pytest.raises(ValueError, match="unknown segment"):
+        Move("m", CFG, "sideways")
+    with pytest.raises(ValueError, match="unknown target"):
+        MoveVertical("m", CFG, "sideways")

@@ -1,0 +1,82 @@
+"""Place: carry to the bin watching contact, then open; success only after the release."""
+from __future__ import annotations
+
+import numpy as np
+import py_trees
+import pytest
+from py_trees.common import Status
+
+from bt_grasp.behaviours import keys
+from bt_grasp.behaviours.motion import Place, make_solvers
+from bt_grasp.behaviours.testing import tick, tick_until_done
+from bt_grasp.config import CellConfig
+from bt_grasp.drivers.mock import ManualClock, MockArm, MockGripper, contact_taxels, mock_cell
+
+CFG = CellConfig()
+BB = py_trees.blackboard.Blackboard
+POS_ATOL_M = 2e-3
+
+
+@pytest.fixture(scope="module")
+def solvers():
+    return make_solvers(CFG)
+
+
+@pytest.fixture(autouse=True)
+def clean_blackboard():
+    BB.clear()
+    yield
+    BB.clear()
+
+
+@pytest.fixture
+def holding():
+    clock = ManualClock()
+    arm, gripper = MockArm(clock=clock), MockGripper(clock=clock, polls_to_finish=3)
+    gripper.set_state(width_m=0.05, taxels_n=contact_taxels(5.0))
+    return mock_cell(arm=arm, gripper=gripper, clock=clock)
+
+
+def place(cell, solvers):
+    b = Place("Place", CFG)
+    b.setup(cell=cell, **solvers)
+    return b
+
+
+def test_carries_to_the_bin_then_opens(holding, solvers):
+    b = place(holding, solvers)
+    status, _ = tick_until_done(b, holding.clock, max_ticks=5000)
+    assert status == Status.SUCCESS and b.feedback_message == "released in the bin"
+    p, _ = solvers["solver"].fk(holding.arm.state().q_rad)
+    np.testing.assert_allclose(p, CFG.tree.place_position_m, atol=POS_ATOL_M)
+    assert holding.gripper.call_names() == ["set_state", "open"]
+    assert BB.storage[keys.GRIPPER_CONTACT] is True  # the reading taken at the bin, before opening
+
+
+def test_opening_at_the_bin_is_running_until_the_fingers_are_open(holding, solvers):
+    b = place(holding, solvers)
+    statuses = []
+    while "open" not in holding.gripper.call_names():
+        statuses.append(tick(b))
+        holding.clock.sleep(CFG.tree.tick_period_s)
+    assert set(statuses) == {Status.RUNNING} and b.feedback_message == "at the bin: opening"
+    assert [tick(b), tick(b), tick(b)] == [Status.RUNNING, Status.RUNNING, Status.SUCCESS]
+
+
+def test_losing_the_object_on_the_way_is_slip_and_nothing_is_released(holding, solvers):
+    b = place(holding, solvers)
+    tick(b)
+    holding.clock.advance(0.2)
+    holding.gripper.set_state(taxels_n=0.0)
+    assert tick(b) == Status.FAILURE and BB.storage[keys.OUTCOME_CAUSE] == "slip"
+    assert "open" not in holding.gripper.call_names()
+    assert holding.arm.call_names()[-1] == "stop"
+
+
+def test_preempted_while_opening_holds_the_gripper(holding, solvers):
+    b = place(holding, solvers)
+    while "open" not in holding.gripper.call_names():
+        tick(b)
+        holding.clock.sleep(CFG.tree.tick_period_s)
+    b.stop(Status.INVALID)
+    assert holding.gripper.call_names()[-1] == "stop"
