@@ -281,6 +281,7 @@ class MotionConfig:
     # Consecutive IK waypoints differing by more than this in any joint: the solver jumped to
     # another arm posture, which is no straight segment.
     max_waypoint_joint_step_rad: float = 0.3
+    waypoint_bisections: int = 4  # a step is halved up to this many times before that verdict
     motion_timeout_s: float = 15.0
     home_q_rad: tuple[float, ...] = (0.0, -math.pi / 4, 0.0, -3 * math.pi / 4, 0.0, math.pi / 2,
                                      math.pi / 4)
@@ -294,6 +295,7 @@ class MotionConfig:
         _require(self.path_tolerance_m > 0, "path_tolerance_m", "must be > 0")
         _require(self.path_rotation_tolerance_rad > 0, "path_rotation_tolerance_rad", "must be > 0")
         _require(self.max_waypoint_joint_step_rad > 0, "max_waypoint_joint_step_rad", "must be > 0")
+        _require(self.waypoint_bisections >= 0, "waypoint_bisections", "must be >= 0")
         _require(self.motion_timeout_s > 0, "motion_timeout_s", "must be > 0")
         _require(len(self.home_q_rad) == 7, "home_q_rad", "must have 7 joint values")
 
