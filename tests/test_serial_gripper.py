@@ -283,7 +283,14 @@ def test_unplugging_is_a_fault_not_a_hang(emulator, gripper):
     gripper.stop()  # safe on a dead port
     gripper.close(force_n=10.0)  # a command on a dead port fails, it does not raise
     assert gripper.poll() is MotionStatus.FAILED
-    gripper.disconnect()
+    # Plugged in again (here: a new board on a new pty): connect() starts afresh.
+    with GripperEmulator() as board:
+        gripper.port = board.port
+        gripper.connect()
+        assert gripper.state().fault is None and gripper.poll() is MotionStatus.IDLE
+        gripper.open()
+        assert wait_status(gripper, MotionStatus.SUCCEEDED) is MotionStatus.SUCCEEDED
+        gripper.disconnect()
 
 
 def test_connect_names_a_missing_port():

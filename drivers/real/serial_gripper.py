@@ -88,8 +88,10 @@ class SerialGripper:
     def connect(self) -> None:
         """Open the port, start the I/O thread, ask for taxel streaming and wait (bounded by
         ``stale_timeout_s``) for the board's first STATUS."""
-        if self._running:
+        if self._running and self._unplugged is None:
             return
+        if self._running:  # the device vanished: start again from a fresh port
+            self.disconnect()
         try:
             self._ser = self._serial_factory(port=self.port, baudrate=self.cfg.gripper_baud,
                                              timeout=self.cfg.serial_read_timeout_s,
