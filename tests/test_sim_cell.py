@@ -147,7 +147,8 @@ def test_arm_tracks_a_trajectory_and_succeeds_when_settled(cell):
         worst = max(worst, float(np.max(np.abs(cell.arm.state().q_rad - traj.sample(t)))))
     assert worst < TRACKING_ATOL_RAD
     assert run_until_done(cell.arm.poll, cell.clock) is MotionStatus.SUCCEEDED
-    np.testing.assert_allclose(cell.arm.state().q_rad, q1, atol=cell.cfg.sim.arm_settle_tolerance_rad)
+    np.testing.assert_allclose(cell.arm.state().q_rad, q1,
+                               atol=cell.cfg.sim.arm_settle_tolerance_rad)
     assert cell.arm.poll() is MotionStatus.SUCCEEDED  # the outcome stays until the next start
 
 
@@ -235,16 +236,32 @@ def test_conveyor_moves_objects_along_x(cell):
         assert a.on_belt
 
 
+def footprint_points(t, n=15):
+    """Points filling an object's footprint bounding box, in the base frame."""
+    hx, hy = OBJECTS[t.name].half_extent_m
+    g = np.stack(np.meshgrid(np.linspace(-hx, hx, n), np.linspace(-hy, hy, n)), -1).reshape(-1, 2)
+    c, s = math.cos(t.yaw_rad), math.sin(t.yaw_rad)
+    return g @ np.array([[c, s], [-s, c]]) + [t.x_m, t.y_m]
+
+
+def inside(points, t):
+    hx, hy = OBJECTS[t.name].half_extent_m
+    c, s = math.cos(t.yaw_rad), math.sin(t.yaw_rad)
+    local = (points - [t.x_m, t.y_m]) @ np.array([[c, -s], [s, c]])
+    return (np.abs(local[:, 0]) <= hx) & (np.abs(local[:, 1]) <= hy)
+
+
 def test_spawn_places_by_area_seeded_and_apart(cell):
     areas = cell.cfg.sim.area_x_ranges_m
     a = cell.spawn([("tennis_ball", 1), ("banana", 1), ("o_shape", 2), ("metal_can", 4)], seed=7)
     for t, area in zip(a, (1, 1, 2, 4)):
         assert t.area == area and t.on_belt and areas[area - 1][0] <= t.x_m <= areas[area - 1][1]
         assert cell.cfg.sim.belt_y_range_m[0] < t.y_m < cell.cfg.sim.belt_y_range_m[1]
+    # Apart: no two footprints (bounding boxes at their yaw) share a point.
+    pts = [footprint_points(t) for t in a]
     for i in range(len(a)):
         for j in range(i + 1, len(a)):
-            gap = math.hypot(a[i].x_m - a[j].x_m, a[i].y_m - a[j].y_m)
-            assert gap >= OBJECTS[a[i].name].radius_m + OBJECTS[a[j].name].radius_m
+            assert not (inside(pts[i], a[j]).any() or inside(pts[j], a[i]).any())
     cell.clear_objects()
     assert cell.ground_truth() == []
     b = cell.spawn([("tennis_ball", 1), ("banana", 1), ("o_shape", 2), ("metal_can", 4)], seed=7)
@@ -258,6 +275,10 @@ def test_spawn_refuses_unknown_objects_and_areas(cell):
         cell.spawn([("sponge", 5)])
     with pytest.raises(SimError, match="at most 2"):
         cell.spawn([("sponge", 1), ("sponge", 2), ("sponge", 3)])
+    with pytest.raises(SimError, match="no free spot for .* in area 4"):
+        cell.spawn([("sponge", 1)] + [("banana", 4)] * 2 + [("u_shape", 4)] * 2
+                   + [("o_shape", 4)] * 2)
+    assert cell.ground_truth() == []  # all or nothing
 
 
 # --------------------------------------------------------------------------- faults

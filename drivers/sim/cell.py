@@ -239,35 +239,41 @@ class SimCell:
             check_object_name(name)
             check_area(area, len(areas))
         rng = np.random.default_rng(seed) if seed is not None else self._rng
-        placed: list[tuple[float, float, float]] = [
-            (t.x_m, t.y_m, OBJECTS[t.name].radius_m) for t in self.ground_truth()]
+        placed: list[_Footprint] = [_Footprint.of(t.name, t.x_m, t.y_m, t.yaw_rad)
+                                    for t in self.ground_truth()]
         margin = self.cfg.sim.placement_margin_m
         (by0, by1) = self.cfg.sim.belt_y_range_m
         new: list[_Instance] = []
-        for name, area in objects:
-            inst = next((i for i in self._instances if i.entry.name == name and not i.active
-                         and i not in new), None)
-            if inst is None:
-                raise SimError(f"no free {name}: at most {self.cfg.sim.instances_per_object} of "
-                               "each object at once (sim.instances_per_object)")
-            spec = OBJECTS[name]
-            lo, hi = areas[area - 1]
-            for _ in range(self.cfg.sim.placement_tries):
-                yaw = float(rng.uniform(-math.pi, math.pi))
-                ey = spec.extent_along_y_m(yaw) + margin
-                if by1 - by0 < 2 * ey:
-                    continue
-                x = float(rng.uniform(lo, hi))
-                y = float(rng.uniform(by0 + ey, by1 - ey))
-                r = spec.radius_m
-                if all(math.hypot(x - px, y - py) >= r + pr + margin for px, py, pr in placed):
-                    break
-            else:
-                raise SimError(f"no free spot for {name} in area {area} after "
-                               f"{self.cfg.sim.placement_tries} tries (sim.placement_tries)")
-            self._activate(inst, x, y, yaw)
-            placed.append((x, y, spec.radius_m))
-            new.append(inst)
+        try:
+            for name, area in objects:
+                inst = next((i for i in self._instances if i.entry.name == name and not i.active
+                             and i not in new), None)
+                if inst is None:
+                    limit = self.cfg.sim.instances_per_object
+                    raise SimError(f"no free {name}: at most {limit} of each object at once "
+                                   "(sim.instances_per_object)")
+                spec = OBJECTS[name]
+                lo, hi = areas[area - 1]
+                for _ in range(self.cfg.sim.placement_tries):
+                    yaw = float(rng.uniform(-math.pi, math.pi))
+                    ey = spec.extent_along_y_m(yaw) + margin
+                    if by1 - by0 < 2 * ey:
+                        continue
+                    x = float(rng.uniform(lo, hi))
+                    y = float(rng.uniform(by0 + ey, by1 - ey))
+                    fp = _Footprint.of(name, x, y, yaw)
+                    if not any(fp.overlaps(other, margin) for other in placed):
+                        break
+                else:
+                    raise SimError(f"no free spot for {name} in area {area} after "
+                                   f"{self.cfg.sim.placement_tries} tries (sim.placement_tries)")
+                self._activate(inst, x, y, yaw)
+                placed.append(fp)
+                new.append(inst)
+        except SimError:
+            for inst in new:  # all or nothing
+                self._park(inst)
+            raise
         mujoco.mj_forward(self.model, self.data)
         self.step_for(self.cfg.sim.spawn_settle_s)
         return [self._truth(i) for i in new]
@@ -330,13 +336,47 @@ class SimCell:
         return [i for i in self._instances if i.active and i.body_id in held]
 
 
+@dataclass(frozen=True)
+class _Footprint:
+    """An object's footprint bounding box on the belt (centre, half sizes, yaw)."""
+
+    x: float
+    y: float
+    hx: float
+    hy: float
+    yaw: float
+
+    @classmethod
+    def of(cls, name: str, x: float, y: float, yaw: float) -> "_Footprint":
+        hx, hy = OBJECTS[name].half_extent_m
+        return cls(x, y, hx, hy, yaw)
+
+    def _axes(self) -> tuple[np.ndarray, np.ndarray]:
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        return np.array([c, s]), np.array([-s, c])
+
+    def overlaps(self, other: "_Footprint", gap: float) -> bool:
+        """Separating-axis test of the two boxes grown by gap / 2 each."""
+        d = np.array([other.x - self.x, other.y - self.y])
+        a, b = self._axes(), other._axes()
+        ha = (self.hx + gap / 2, self.hy + gap / 2)
+        hb = (other.hx + gap / 2, other.hy + gap / 2)
+        for axis in (*a, *b):
+            ra = ha[0] * abs(a[0] @ axis) + ha[1] * abs(a[1] @ axis)
+            rb = hb[0] * abs(b[0] @ axis) + hb[1] * abs(b[1] @ axis)
+            if abs(d @ axis) > ra + rb:
+                return False
+        return True
+
+
 def check_object_name(name: str) -> None:
     if name not in OBJECTS:
         raise SimError(f"unknown object '{name}' (valid: {', '.join(OBJECT_NAMES)})")
 
 
 def check_area(area: int, n_areas: int = 4) -> None:
-    if isinstance(area, bool) or not isinstance(area, (int, np.integer)) or not 1 <= area <= n_areas:
+    is_int = isinstance(area, (int, np.integer)) and not isinstance(area, bool)
+    if not is_int or not 1 <= area <= n_areas:
         raise SimError(f"unknown belt area {area!r} (valid: "
                        f"{', '.join(str(k) for k in range(1, n_areas + 1))})")
 
@@ -429,7 +469,8 @@ class SimArm:
                 q = c.data.qpos[c._arm_qadr]
                 dq = c.data.qvel[c._arm_vadr]
                 err = float(np.max(np.abs(q - self._traj.q_rad[-1])))
-                if err <= c.cfg.sim.arm_settle_tolerance_rad and np.max(np.abs(dq)) < ARM_STILL_RAD_S:
+                still = float(np.max(np.abs(dq))) < ARM_STILL_RAD_S
+                if err <= c.cfg.sim.arm_settle_tolerance_rad and still:
                     self._status = MotionStatus.SUCCEEDED
                     self._hold = self._traj.q_rad[-1].copy()
                     self._traj = None
@@ -578,7 +619,8 @@ class SimGripper:
             if self._set == self._goal and now - self._still_since >= settle:
                 self._status = MotionStatus.SUCCEEDED
             elif now - self._t_cmd > c.cfg.gripper.close_timeout_s:
-                self._fault = f"timeout: fingers still moving after {c.cfg.gripper.close_timeout_s} s"
+                limit = c.cfg.gripper.close_timeout_s
+                self._fault = f"timeout: fingers still moving after {limit} s"
                 self._hold_here()
                 self._status = MotionStatus.FAILED
         return self._status
@@ -679,8 +721,9 @@ class SimConveyor:
         d = c.data
         sim, zb = c.cfg.sim, c.cfg.kinematics.belt_height_m
         (x0, x1), (y0, y1) = sim.belt_x_range_m, sim.belt_y_range_m
+        held = c._held_bodies()  # an object in the fingers stays with the fingers
         for inst in c._instances:
-            if not inst.active:
+            if not inst.active or inst.body_id in held:
                 continue
             x, y, z = d.qpos[inst.qpos_adr:inst.qpos_adr + 3]
             # Resting on the belt: the base near the belt plane, over the belt.
