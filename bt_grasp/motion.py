@@ -299,22 +299,34 @@ def plan_vertical(solver: IKSolver, q_start: np.ndarray, x: float, y: float, z_f
                                dq_rad_s=np.zeros((1, 7)), ddq_rad_s2=np.zeros((1, 7)), dt_s=dt)
         return MotionPlan(ok=True, reason="", trajectory=traj, q_end=q_start.copy())
     n_seg = max(1, int(math.ceil(length / cfg.cartesian_step_m - 1e-9)))
-    s_knots = np.linspace(0.0, length, n_seg + 1)
     direction = math.copysign(1.0, z_to - z_from)
-    qs = [q_start]
-    for k in range(1, n_seg + 1):
-        z = z_from + direction * s_knots[k]
-        r = solver.solve(x, y, z, yaw, qs[-1], try_equivalent_yaw=False)
-        if not r.ok:
-            return _fail(f"IK {r.reason} at z={z:.3f} m on the straight segment", r.reason)
-        jump = float(np.max(np.abs(r.q_rad - qs[-1])))
-        if jump > cfg.max_waypoint_joint_step_rad:
-            return _fail(f"the arm would change posture at z={z:.3f} m (joint jump {jump:.2f} rad)",
-                         "joint_limits")
-        qs.append(r.q_rad)
+    s_list, qs = [0.0], [q_start]
+    for s_goal in np.linspace(0.0, length, n_seg + 1)[1:]:
+        # Each step is halved (up to waypoint_bisections times) while the joints jump more
+        # than max_waypoint_joint_step_rad: where the redundant arm swings fast (its elbow
+        # turning about the shoulder-wrist line) that is just a finer path; a jump that does
+        # not shrink is the solver changing arm posture, which is no straight segment.
+        pending = [(float(s_goal), 0)]  # (path length, halvings so far)
+        while pending:
+            s_k, depth = pending[-1]
+            z = z_from + direction * s_k
+            r = solver.solve(x, y, z, yaw, qs[-1], try_equivalent_yaw=False)
+            if not r.ok:
+                return _fail(f"IK {r.reason} at z={z:.3f} m on the straight segment", r.reason)
+            jump = float(np.max(np.abs(r.q_rad - qs[-1])))
+            if jump > cfg.max_waypoint_joint_step_rad:
+                if depth >= cfg.waypoint_bisections:
+                    return _fail(f"the arm would change posture at z={z:.3f} m "
+                                 f"(joint jump {jump:.2f} rad)", "joint_limits")
+                pending.append(((s_list[-1] + s_k) / 2, depth + 1))
+                continue
+            s_list.append(s_k)
+            qs.append(r.q_rad)
+            pending.pop()
+    s_knots = np.array(s_list)
     knots = np.array(qs)
     spline = _JointPath(s_knots, knots, lim)
-    v_s, a_s, j_s = _path_limits(spline, length, n_seg + 1, lim)
+    v_s, a_s, j_s = _path_limits(spline, length, len(s_knots), lim)
     for _ in range(_LIMIT_RETRIES):
         if min(v_s, a_s, j_s) <= 0:
             return _fail("the segment's path is too curved in joint space for the limits")
