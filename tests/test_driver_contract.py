@@ -88,10 +88,6 @@ def run_until(h: Harness, predicate: Callable[[], bool]) -> bool:
     return predicate()
 
 
-def _advance_clock(clock: ManualClock) -> Callable[[float], None]:
-    return clock.advance
-
-
 # ----------------------------------------------------------------- arms
 def _arm_mock() -> Harness:
     clock = ManualClock()

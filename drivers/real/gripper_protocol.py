@@ -7,7 +7,7 @@ real firmware, change this module only: the driver (serial_gripper.py) and the e
 
 Frame (every multi-byte integer little-endian)::
 
-    SOF 0xA5 | LEN (1 byte) | SEQ (1 byte) | CMD (1 byte) | PAYLOAD (LEN - 2 bytes) | CRC16 (2 bytes)
+    SOF 0xA5 | LEN (1) | SEQ (1) | CMD (1) | PAYLOAD (LEN - 2) | CRC16 (2)     (sizes in bytes)
 
 LEN counts SEQ + CMD + PAYLOAD. CRC16 is CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF), over
 LEN..PAYLOAD. There is no byte stuffing: a receiver finds frames by hunting for SOF and keeps
