@@ -8,12 +8,17 @@ The solver is bounded and explains itself (:class:`IKResult`):
 1. A quick reach test, from the model's geometry, classifies targets far beyond the arm as
    ``out_of_reach`` with no iteration at all (the thesis's failures at the belt's far end).
 2. Damped least squares on ``log6(T_base_tcp^-1 T_target)`` with the frame Jacobian in the
-   LOCAL frame through ``Jlog6`` (Pinocchio's own IK example), every iterate clipped to the
-   joint limits: a returned configuration is never outside them.
+   LOCAL frame through ``Jlog6`` (Pinocchio's own IK example), with Levenberg-Marquardt
+   damping that fades near the target, a bounded step, and limit-aware steps: a joint that
+   would leave its range stops at the limit and the others take over its share of the error
+   in the same iteration. Every iterate is inside the limits, so a returned configuration
+   never is outside them. A run that stops improving ends early (the next seed does better).
 3. Seeds: the current configuration first, then at most ``max_restarts`` seeded random ones.
    The equivalent yaw psi + pi (a parallel gripper is symmetric) is tried too, and of the
    solutions found the one nearest the current configuration wins (the smallest motion,
    sum |dq_i|; a yaw that cannot beat a solution in hand is skipped, see ``_solve_targets``).
+   A solution for one yaw gives one for the other free when joint 7 can turn by pi (its
+   axis is the TCP's z axis).
 Failures say why: ``out_of_reach``, ``joint_limits`` (the best attempt ended pinned against a
 limit it was pushing into) or ``no_convergence``.
 
@@ -295,7 +300,7 @@ class IKSolver:
         """One damped-least-squares run from q0, clipped to the limits every step.
 
         The loop is written for speed (scalar maths where NumPy's per-call overhead would
-        dominate a 6 x 7 problem): about 12 us an iteration.
+        dominate a 6 x 7 problem): 15-20 us an iteration on this machine.
         """
         cfg = self.cfg
         model, data, fid = self._model, self._data, self._frame_id
