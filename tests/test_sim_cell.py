@@ -160,7 +160,7 @@ def test_arm_stop_holds_where_it_is(cell):
     assert cell.arm.poll() is MotionStatus.IDLE
     q_stop = cell.arm.state().q_rad
     cell.clock.sleep(1.0)
-    np.testing.assert_allclose(cell.arm.state().q_rad, q_stop, atol=0.02)
+    np.testing.assert_allclose(cell.arm.state().q_rad, q_stop, atol=1e-3)
     assert not cell.arm.state().moving
     cell.arm.stop()  # safe again
 

@@ -6,7 +6,7 @@ primitives, its frame at the centroid of its footprint on the belt plane (z = 0 
 rests on), so the ground truth x, y is where the camera's contour centre should come out.
 
 Sizes: a kitchen sponge, a pine block, a 65 mm bauble, an ITF tennis ball (67 mm, 58 g), a
-foam ball, a banana (an arc of capsules tapering at the ends), a short steel can standing
+66 mm foam ball, a banana (an arc of capsules tapering at the ends), a short steel can standing
 (66 mm, the diameter of a drinks can, but 60 mm tall: only low objects suit a fixed grasp
 height), and U- and O-shaped cut-outs of 30 mm expanded polystyrene.
 
@@ -167,8 +167,8 @@ def _catalogue() -> dict[str, ObjectSpec]:
                    0.065, (0.0325, 0.0325), rolls=True),
         ObjectSpec("tennis_ball", (_sphere(0.0335),), 0.058, 0.9, (0.80, 0.90, 0.25, 1),
                    0.067, (0.0335, 0.0335), rolls=True, contact_timeconst_s=0.01),
-        ObjectSpec("soft_ball", (_sphere(0.035),), 0.025, 1.0, (0.35, 0.60, 0.95, 1),
-                   0.07, (0.035, 0.035), rolls=True, contact_timeconst_s=0.02),
+        ObjectSpec("soft_ball", (_sphere(0.033),), 0.025, 1.0, (0.35, 0.60, 0.95, 1),
+                   0.066, (0.033, 0.033), rolls=True, contact_timeconst_s=0.02),
         ObjectSpec("banana", banana_geoms, 0.12, 0.7, (0.95, 0.85, 0.30, 1), 0.036, banana_ext),
         ObjectSpec("metal_can", (GeomSpec("cylinder", (0.033, 0.03), (0.0, 0.0, 0.03)),), 0.10,
                    0.45, (0.72, 0.72, 0.75, 1), 0.06, (0.033, 0.033)),
