@@ -95,22 +95,45 @@ def build_config(args: argparse.Namespace) -> CellConfig:
     return cfg
 
 
-def open_cell(kind: str, cfg: CellConfig, seed: int) -> Any:
-    """A connected cell's drivers (the sim by default); the caller disconnects ``.owner``."""
+def open_cell(kind: str, cfg: CellConfig, seed: int) -> tuple[Any, Any]:
+    """(owner, cell): the connected cell's drivers; the caller calls ``owner.disconnect()``.
+
+    The real cell comes from the real drivers' factory (``bt_grasp.drivers.real.cell``) and
+    its ``[real]`` config section.
+    """
     if kind == "sim":
         from bt_grasp.drivers.sim.cell import SimCell
 
         sim = SimCell(cfg, seed=seed)
         sim.connect()
         return sim, sim.as_cell()
-    try:
-        from bt_grasp.drivers.real import make_real_cell  # type: ignore[attr-defined]
-    except ImportError:
-        raise InputError("--cell real: this build has no real-cell factory "
-                         "(bt_grasp.drivers.real.make_real_cell)") from None
-    owner = make_real_cell(cfg)
+    from bt_grasp.drivers.real.cell import real_cell
+
+    cell = real_cell(cfg)
+    owner = _RealCell(cell)
     owner.connect()
-    return owner, owner.as_cell()
+    return owner, cell
+
+
+class _RealCell:
+    """Connects the real drivers in turn, and disconnects those that did connect."""
+
+    def __init__(self, cell: Any) -> None:
+        self.drivers = [cell.camera, cell.gripper, cell.arm]
+        self.connected: list[Any] = []
+
+    def connect(self) -> None:
+        try:
+            for driver in self.drivers:
+                driver.connect()
+                self.connected.append(driver)
+        except BaseException:
+            self.disconnect()
+            raise
+
+    def disconnect(self) -> None:
+        while self.connected:
+            self.connected.pop().disconnect()
 
 
 def run(args: argparse.Namespace) -> int:
