@@ -106,3 +106,19 @@ def test_reach_draws_a_png(capsys, small_reach_config, tmp_path):
     assert code == 0
     assert out_png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "reachable:" in out and "area 1" in out
+
+
+def test_ik_benchmark_runs_and_reports_its_figures(capsys):
+    from bt_grasp.bench.__main__ import main as bench_main
+
+    code = bench_main(["ik", "--n-belt", "20", "--n-random", "20", "--n-baseline", "3", "--json"])
+    assert code == 0
+    d = json.loads(capsys.readouterr().out)
+    for key in ("belt", "belt_baseline", "random", "random_baseline"):
+        s = d[key]
+        assert set(s) >= {"solved", "total", "rate", "median_ms", "p95_ms", "mean_ms"}
+        assert 0 <= s["solved"] <= s["total"] and s["median_ms"] <= s["p95_ms"]
+    assert d["belt"]["total"] == 20 and d["random"]["total"] == 20
+    # Belt targets inside the reach and FK-made poses are all solvable: ours solves them.
+    assert d["belt"]["solved"] == 20 and d["random"]["solved"] == 20
+    assert d["belt"]["beyond_reach_skipped"] > 0  # the far end of the belt
