@@ -57,6 +57,7 @@ again at another rotation, is not a new candidate).
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -114,39 +115,79 @@ def _as_points(contour: np.ndarray, what: str) -> np.ndarray:
     return pts.astype(np.float64)
 
 
-def tangent_angles_deg(contour: np.ndarray, cfg: GraspConfig) -> np.ndarray:
-    """theta_i in degrees, [0, 360), from the neighbours +-tangent_offset (see the module doc)."""
-    p = _as_points(contour, "contour")
-    k = cfg.tangent_offset
-    ahead, behind = np.roll(p, -k, axis=0), np.roll(p, k, axis=0)
-    theta = np.arctan2(ahead[:, 1] - behind[:, 1], behind[:, 0] - ahead[:, 0]) % (2.0 * math.pi)
+def _neighbours(lengths: list[int], k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Indices of the points k ahead, k behind and 1 ahead, contours stacked, each wrapping."""
+    ahead, behind, nxt = [], [], []
+    start = 0
+    for n in lengths:
+        r = np.arange(n)
+        ahead.append(start + (r + k) % n)
+        behind.append(start + (r - k) % n)
+        nxt.append(start + (r + 1) % n)
+        start += n
+    return np.concatenate(ahead), np.concatenate(behind), np.concatenate(nxt)
+
+
+def _theta_deg(tu: np.ndarray, tv: np.ndarray, cfg: GraspConfig) -> np.ndarray:
+    """Tangent angles from the chord (tu, tv) = p[i + k] - p[i - k] (module doc convention)."""
+    theta = np.arctan2(tv, -tu) % (2.0 * math.pi)
     if cfg.round_tangent:
         scale = 10.0 ** cfg.tangent_decimals
         theta = np.rint(theta * scale) / scale
     return theta * RAD_TO_DEG
 
 
+def _normals(tu: np.ndarray, tv: np.ndarray, side: np.ndarray) -> np.ndarray:
+    """Unit (side * tv, -side * tu); a zero chord gives a zero normal (never feasible)."""
+    nu, nv = side * tv, -side * tu
+    norm = np.sqrt(nu * nu + nv * nv)
+    norm[norm == 0] = 1.0
+    return np.stack([nu / norm, nv / norm], axis=1)
+
+
+def _material_side(u: np.ndarray, v: np.ndarray, nxt: np.ndarray, label: np.ndarray,
+                   n_contours: int) -> np.ndarray:
+    """Per point, +1 or -1 so that (side tv, -side tu) points away from the material.
+
+    Shoelace sign of each contour in (u, v): positive means the interior lies to the left of
+    the travel direction (in these axes), so the right-hand normal (tv, -tu) points out of
+    the polygon. For a hole the material is outside the polygon: the other side.
+    """
+    cross = u * v[nxt] - u[nxt] * v
+    area2 = np.bincount(label, weights=cross, minlength=n_contours)
+    side = np.where(area2 > 0, 1.0, -1.0)
+    side[1:] *= -1.0  # holes
+    return side[label]
+
+
+def tangent_angles_deg(contour: np.ndarray, cfg: GraspConfig) -> np.ndarray:
+    """theta_i in degrees, [0, 360), from the neighbours +-tangent_offset (see the module doc)."""
+    p = _as_points(contour, "contour")
+    ahead, behind, _ = _neighbours([len(p)], cfg.tangent_offset)
+    return _theta_deg(p[ahead, 0] - p[behind, 0], p[ahead, 1] - p[behind, 1], cfg)
+
+
 def outward_normals(contour: np.ndarray, is_hole: bool, cfg: GraspConfig) -> np.ndarray:
     """Unit normals pointing away from the material (out of an outer contour, into a hole)."""
     p = _as_points(contour, "contour")
-    k = cfg.tangent_offset
-    t = np.roll(p, -k, axis=0) - np.roll(p, k, axis=0)
-    # Shoelace area in (u, v): positive means the interior lies to the left of the travel
-    # direction (in these axes), so (tv, -tu), its right, points out of the polygon.
+    ahead, behind, nxt = _neighbours([len(p)], cfg.tangent_offset)
     u, v = p[:, 0], p[:, 1]
-    area2 = float(np.dot(u, np.roll(v, -1)) - np.dot(np.roll(u, -1), v))
-    side = 1.0 if area2 > 0 else -1.0
+    label = np.zeros(len(p), np.int64)
+    side = _material_side(u, v, nxt, label, 1)
     if is_hole:
         side = -side
-    n = side * np.stack([t[:, 1], -t[:, 0]], axis=1)
-    norm = np.sqrt(n[:, 0] * n[:, 0] + n[:, 1] * n[:, 1])
-    norm[norm == 0] = 1.0  # a degenerate (zero) tangent gets a zero normal: never feasible
-    return n / norm[:, None]
+    return _normals(u[ahead] - u[behind], v[ahead] - v[behind], side)
 
 
 def slope_score(theta1_deg, theta2_deg):
-    """The directed slope term: 1 at delta = 180 degrees (facing parallel sides), 0 at 0/360."""
-    delta = (theta2_deg - theta1_deg) % 360.0
+    """The directed slope term: 1 at delta = 180 degrees (facing parallel sides), 0 at 0/360.
+
+    delta = (theta2 - theta1) mod 360. Both angles lie in [0, 360), so the difference lies in
+    (-360, 360) and the modulo is one conditional addition: the same single rounding as
+    Python's float ``%`` (fmod is exact there), and several times cheaper than ``np.mod``.
+    """
+    x = np.asarray(theta2_deg, dtype=np.float64) - theta1_deg
+    delta = np.where(x < 0.0, x + 360.0, x)
     return 1.0 - np.abs(delta - 180.0) / 180.0
 
 
@@ -206,16 +247,40 @@ class PairTable:
     score: np.ndarray
     rows_total: int  # (rotation, row) groups seen
     rows_skipped: int  # groups where some contour had more than max_points_per_row points
+    eu_px: np.ndarray  # p2 - p1, u component
+    ev_px: np.ndarray  # p2 - p1, v component
 
 
 def _stack_contours(obj: DetectedObject, cfg: GraspConfig):
     contours = [_as_points(obj.outer_px, f"object {obj.id} outer contour")]
     contours += [_as_points(h, f"object {obj.id} hole {k}") for k, h in enumerate(obj.holes_px)]
-    points = np.concatenate(contours)
-    label = np.concatenate([np.full(len(c), k, np.int64) for k, c in enumerate(contours)])
-    theta = np.concatenate([tangent_angles_deg(c, cfg) for c in contours])
-    normals = np.concatenate([outward_normals(c, k > 0, cfg) for k, c in enumerate(contours)])
+    lengths = [len(c) for c in contours]
+    points = np.concatenate(contours) if len(contours) > 1 else contours[0]
+    label = np.repeat(np.arange(len(contours)), lengths)
+    ahead, behind, nxt = _neighbours(lengths, cfg.tangent_offset)
+    u, v = points[:, 0], points[:, 1]
+    tu, tv = u[ahead] - u[behind], v[ahead] - v[behind]
+    theta = _theta_deg(tu, tv, cfg)
+    normals = _normals(tu, tv, _material_side(u, v, nxt, label, len(contours)))
     return points, label, theta, normals, len(contours)
+
+
+def _pairs_within_groups(g: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """All (a, b), a < b, of positions sharing a value of the sorted array g, in (a, b) order."""
+    n = len(g)
+    if n < 2:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    starts = np.flatnonzero(np.diff(g)) + 1
+    ends = np.append(starts, n)  # exclusive end of each group
+    gid = np.zeros(n, np.int64)
+    gid[starts] = 1
+    gid = np.cumsum(gid)
+    partners = ends[gid] - np.arange(n) - 1  # later points of the same row
+    total = int(partners.sum())
+    a = np.repeat(np.arange(n), partners)
+    first = np.cumsum(partners) - partners  # where each a's run of pairs begins
+    b = a + 1 + (np.arange(total) - np.repeat(first, partners))
+    return a, b
 
 
 def search_pairs(obj: DetectedObject, cfg: GraspConfig) -> PairTable:
@@ -225,71 +290,62 @@ def search_pairs(obj: DetectedObject, cfg: GraspConfig) -> PairTable:
     centre, rmax = contour_centre(obj.outer_px)
     cu, cv = centre
     rot = search_rotations_deg(cfg)
-    ct = np.array([math.cos(a * DEG_TO_RAD) for a in rot])
-    st = np.array([math.sin(a * DEG_TO_RAD) for a in rot])
+    ct = np.array([math.cos(a * DEG_TO_RAD) for a in rot])[:, None]
+    st = np.array([math.sin(a * DEG_TO_RAD) for a in rot])[:, None]
     du, dv = points[:, 0] - cu, points[:, 1] - cv
     # Same operation order as the literal loop, so both bin every point into the same row.
-    qu = cu + ct[:, None] * du - st[:, None] * dv  # (R, M)
-    qv = cv + st[:, None] * du + ct[:, None] * dv
-    row = np.floor(qv + 0.5).astype(np.int64)
+    qu = cu + ct * du - st * dv  # (R, M)
+    row = np.floor(cv + st * du + ct * dv + 0.5).astype(np.int64)
     n_rot, m = row.shape
     row_lo = int(row.min())
     height = int(row.max()) - row_lo + 1
-    rot_idx = np.repeat(np.arange(n_rot), m)
-    pt_idx = np.tile(np.arange(m), n_rot)
-    rowf = row.ravel() - row_lo
-    group = rot_idx * height + rowf  # (rotation, row)
+    group = (row - row_lo + (np.arange(n_rot) * height)[:, None]).ravel()  # (rotation, row)
+    n_groups = n_rot * height
     # Row filter, per contour: count each (rotation, row, contour).
-    sub = group * n_contours + label[pt_idx]
-    counts = np.bincount(sub, minlength=n_rot * height * n_contours)
-    keep = counts[sub] <= cfg.max_points_per_row
-    rows_total = int(np.count_nonzero(np.bincount(group, minlength=n_rot * height)))
-    skipped_groups = np.unique(group[~keep])
-    rows_skipped = int(len(skipped_groups))
-    g = group[keep]
-    pidx = pt_idx[keep]
-    ridx = rot_idx[keep]
-    qu_k = qu.ravel()[keep]
-    # Order by (rotation, row) then rotated u; lexsort is stable, so ties keep point order.
-    order = np.lexsort((qu_k, g))
-    g, pidx, ridx = g[order], pidx[order], ridx[order]
-    n = len(g)
-    if n:
-        sizes = np.bincount(g)
-        max_group = int(sizes.max())
+    if n_contours == 1:
+        counts = np.bincount(group, minlength=n_groups)
+        keep = counts[group] <= cfg.max_points_per_row
+        rows_total = int(np.count_nonzero(counts))
     else:
-        max_group = 0
-    ai, bi = [], []
-    for k in range(1, max_group):  # offsets within a row: at most the row's point count
-        a = np.arange(n - k)
-        same = g[a] == g[a + k]
-        ai.append(a[same])
-        bi.append(a[same] + k)
-    a = np.concatenate(ai) if ai else np.zeros(0, np.int64)
-    b = np.concatenate(bi) if bi else np.zeros(0, np.int64)
+        sub = group * n_contours + np.tile(label, n_rot)
+        keep = np.bincount(sub, minlength=n_groups * n_contours)[sub] <= cfg.max_points_per_row
+        rows_total = int(np.count_nonzero(np.bincount(group, minlength=n_groups)))
+    all_kept = bool(keep.all())
+    rows_skipped = 0 if all_kept else int(np.count_nonzero(np.bincount(group[~keep])))
+    pidx = np.tile(np.arange(m), n_rot)
+    qu = qu.ravel()
+    if not all_kept:
+        group, pidx, qu = group[keep], pidx[keep], qu[keep]
+    # Order by (rotation, row), then rotated u: one stable sort of a combined key (the rotated
+    # u span is less than `span`, so the key orders rows first; ties keep the point order).
+    span = float(qu.max() - qu.min()) + 1.0 if len(qu) else 1.0
+    order = np.argsort(group * span + (qu - (qu.min() if len(qu) else 0.0)), kind="stable")
+    g, pidx = group[order], pidx[order]
+    a, b = _pairs_within_groups(g)
     i, j = pidx[a], pidx[b]
     if double:
         ok = (label[i] == 0) != (label[j] == 0)
-    else:
+        a, i, j = a[ok], i[ok], j[ok]
+    elif n_contours > 1:
         ok = (label[i] == 0) & (label[j] == 0)
-    a, b, i, j = a[ok], b[ok], i[ok], j[ok]
-    p1, p2 = points[i], points[j]
-    eu, ev = p2[:, 0] - p1[:, 0], p2[:, 1] - p1[:, 1]
+        a, i, j = a[ok], i[ok], j[ok]
+    pu, pv = points[:, 0], points[:, 1]
+    u1, v1, u2, v2 = pu[i], pv[i], pu[j], pv[j]
+    eu, ev = u2 - u1, v2 - v1
     d = np.sqrt(eu * eu + ev * ev)
     ok = (d >= cfg.min_width_px) & (d <= cfg.max_width_px)
-    a, b, i, j, d = a[ok], b[ok], i[ok], j[ok], d[ok]
-    # Search order: sorted position of p1, then of p2 (a < b always).
-    order = np.lexsort((b, a))
-    a, i, j, d = a[order], i[order], j[order], d[order]
-    p1, p2 = points[i], points[j]
+    if not ok.all():
+        a, i, j, d = a[ok], i[ok], j[ok], d[ok]
+        u1, v1, u2, v2, eu, ev = u1[ok], v1[ok], u2[ok], v2[ok], eu[ok], ev[ok]
     w1, w2, w3 = object_weights(obj, cfg)
     s = slope_score(theta[i], theta[j])
-    c = centre_score((p1[:, 0] + p2[:, 0]) / 2.0, (p1[:, 1] + p2[:, 1]) / 2.0, centre, rmax)
+    c = centre_score((u1 + u2) / 2.0, (v1 + v2) / 2.0, centre, rmax)
     w = width_score(d, cfg.max_width_px)
     score = w1 * s + w2 * c + w3 * w
     return PairTable(points=points, label=label, theta_deg=theta, normals=normals, i=i, j=j,
-                     rotation_deg=rot[ridx[a]], d_px=d, slope=s, centre=c, width=w, score=score,
-                     rows_total=rows_total, rows_skipped=rows_skipped)
+                     rotation_deg=rot[g[a] // height], d_px=d, slope=s, centre=c, width=w,
+                     score=score, rows_total=rows_total, rows_skipped=rows_skipped,
+                     eu_px=eu, ev_px=ev)
 
 
 def thesis_best_index(table: PairTable) -> int | None:
@@ -312,14 +368,21 @@ def friction_ok(table: PairTable, cfg: GraspConfig) -> np.ndarray:
     return (c1 >= cos_min) & (c2 >= cos_min)
 
 
-def _pad_offsets(cfg: GraspConfig) -> tuple[np.ndarray, np.ndarray]:
-    """Sample offsets (along the closing line from the box's start, across it) of one pad box."""
-    n_depth = int(math.ceil(cfg.pad_depth_px)) + 1
-    n_len = int(math.ceil(cfg.pad_length_px)) + 1
-    depth = np.linspace(0.0, cfg.pad_depth_px, n_depth)
-    across = np.linspace(-cfg.pad_length_px / 2.0, cfg.pad_length_px / 2.0, n_len)
+@functools.lru_cache(maxsize=8)
+def _pad_offsets(depth_px: float, length_px: float) -> tuple[np.ndarray, np.ndarray]:
+    """Sample offsets (along the closing line from the box's start, across it) of one pad box.
+
+    One sample per pixel or closer in both directions, so no pixel of the box is skipped.
+    """
+    n_depth = int(math.ceil(depth_px)) + 1
+    n_len = int(math.ceil(length_px)) + 1
+    depth = np.linspace(0.0, depth_px, n_depth)
+    across = np.linspace(-length_px / 2.0, length_px / 2.0, n_len)
     dd, aa = np.meshgrid(depth, across, indexing="ij")
-    return dd.ravel(), aa.ravel()
+    dd, aa = dd.ravel(), aa.ravel()
+    dd.flags.writeable = False
+    aa.flags.writeable = False
+    return dd, aa
 
 
 def pad_start_px(cos_tilt: np.ndarray, cfg: GraspConfig) -> np.ndarray:
@@ -338,7 +401,7 @@ def pad_start_px(cos_tilt: np.ndarray, cfg: GraspConfig) -> np.ndarray:
 def pads_free(contacts: np.ndarray, outward: np.ndarray, start_px: np.ndarray,
               occupancy: np.ndarray, cfg: GraspConfig) -> np.ndarray:
     """Condition 2 for K contacts (K, 2), outward unit directions (K, 2) and box starts (K,)."""
-    dd, aa = _pad_offsets(cfg)
+    dd, aa = _pad_offsets(cfg.pad_depth_px, cfg.pad_length_px)
     depth = start_px[:, None] + dd[None, :]  # (K, S)
     lat = np.stack([-outward[:, 1], outward[:, 0]], axis=1)  # across the closing line
     su = contacts[:, 0:1] + outward[:, 0:1] * depth + lat[:, 0:1] * aa
@@ -358,11 +421,11 @@ def contact_cosines(table: PairTable) -> tuple[np.ndarray, np.ndarray]:
     At p1 the finger comes from beyond p1 towards p2, so the material must face -e there;
     at p2 it must face +e (e the unit vector p1 -> p2).
     """
-    p1, p2 = table.points[table.i], table.points[table.j]
-    e = (p2 - p1) / table.d_px[:, None]
-    n1, n2 = table.normals[table.i], table.normals[table.j]
-    c1 = -(n1[:, 0] * e[:, 0] + n1[:, 1] * e[:, 1])
-    c2 = n2[:, 0] * e[:, 0] + n2[:, 1] * e[:, 1]
+    eu, ev = table.eu_px / table.d_px, table.ev_px / table.d_px
+    nu, nv = table.normals[:, 0], table.normals[:, 1]
+    i, j = table.i, table.j
+    c1 = -(nu[i] * eu + nv[i] * ev)
+    c2 = nu[j] * eu + nv[j] * ev
     return c1, c2
 
 
@@ -416,25 +479,25 @@ def _check_occupancy(occupancy: np.ndarray) -> None:
         raise PlanningError("occupancy: expected a 2-D binary image")
 
 
-def ranked_pairs(table: PairTable) -> np.ndarray:
-    """Pair indices best first (ties in search order), one per contour pair.
+def ranked_pairs(table: PairTable, among: np.ndarray | None = None) -> np.ndarray:
+    """Pair indices (of ``among``, default all) best first, ties in search order."""
+    idx = np.arange(len(table.score)) if among is None else among
+    return idx[np.argsort(-table.score[idx], kind="stable")]
 
-    The same two contour points found again at another rotation have the same score and are
-    the same grasp: only the first (the earliest rotation) is kept.
-    """
-    n = len(table.score)
-    order = np.lexsort((np.arange(n), -table.score))
-    key = table.i[order] * len(table.points) + table.j[order]
-    _, first = np.unique(key, return_index=True)
-    return order[np.sort(first)]
+
+def _count_unique_pairs(table: PairTable, idx: np.ndarray) -> int:
+    """How many different contour-point pairs (a pair found at two rotations counts once)."""
+    return int(len(np.unique(table.i[idx] * len(table.points) + table.j[idx])))
 
 
 def plan_grasp(obj: DetectedObject, occupancy: np.ndarray, cfg: GraspConfig) -> GraspPlan:
     """The thesis's best grasp of ``obj`` among the physically feasible pairs, and runners-up.
 
-    Candidates are walked best first; one that is not distinct from an already chosen grasp
-    is passed over before its pads are checked (the costly test), the others are checked in
-    vectorised batches until ``top_k`` are chosen or the pairs run out.
+    The friction test runs on every pair at once; the pairs that pass are walked best first.
+    One that is not distinct from an already chosen grasp is passed over before its pads are
+    checked (the costly test); the others are checked in growing vectorised batches (the best
+    pair alone first: usually it is feasible) until ``top_k`` are chosen or the pairs run out.
+    The same contour pair found again at another rotation is never distinct from itself.
     """
     _check_occupancy(occupancy)
     table = search_pairs(obj, cfg)
@@ -447,38 +510,41 @@ def plan_grasp(obj: DetectedObject, occupancy: np.ndarray, cfg: GraspConfig) -> 
             f"small for the gripper"))
     cos1, cos2 = contact_cosines(table)
     cos_min = math.cos(cfg.friction_cone_deg * DEG_TO_RAD)
-    fric = (cos1 >= cos_min) & (cos2 >= cos_min)
-    order = ranked_pairs(table)
-    n_unique = len(order)
-    n_fric = int(np.count_nonzero(~fric[order]))
-    order = order[fric[order]]
-    p1, p2 = table.points[table.i], table.points[table.j]
-    mid = (p1 + p2) / 2.0
-    ang = np.arctan2(p2[:, 1] - p1[:, 1], p2[:, 0] - p1[:, 0])
+    passing = np.flatnonzero((cos1 >= cos_min) & (cos2 >= cos_min))
+    order = ranked_pairs(table, passing)
     chosen: list[int] = []
-    n_blocked = 0
-    pos = 0
+    chosen_mid = np.zeros((0, 2))
+    chosen_ang = np.zeros(0)
+    blocked: list[np.ndarray] = []
+    pos, size = 0, 1
     while pos < len(order) and len(chosen) < cfg.top_k:
-        batch = order[pos:pos + _PAD_CHUNK]
+        batch = order[pos:pos + size]
         pos += len(batch)
+        size = min(size * 4, _PAD_CHUNK)
+        p1, p2 = table.points[table.i[batch]], table.points[table.j[batch]]
+        mid = (p1 + p2) / 2.0
+        ang = np.arctan2(p2[:, 1] - p1[:, 1], p2[:, 0] - p1[:, 0])
         if chosen:
-            c = np.array(chosen)
-            batch = batch[_distinct(mid[batch], ang[batch], mid[c], ang[c], cfg).all(axis=1)]
-        if len(batch) == 0:
-            continue
+            new = _distinct(mid, ang, chosen_mid, chosen_ang, cfg).all(axis=1)
+            batch, mid, ang = batch[new], mid[new], ang[new]
+            if len(batch) == 0:
+                continue
         free = pair_pads_free(table, batch, cos1, cos2, occupancy, cfg)
-        n_blocked += int(np.count_nonzero(~free))
-        for k in batch[free]:
-            if chosen:
-                c = np.array(chosen)
-                if not _distinct(mid[k], ang[k], mid[c], ang[c], cfg).all():
-                    continue
+        blocked.append(batch[~free])
+        for k, m, a in zip(batch[free], mid[free], ang[free]):
+            if chosen and not _distinct(m, a, chosen_mid, chosen_ang, cfg).all():
+                continue
             chosen.append(int(k))
+            chosen_mid = np.vstack([chosen_mid, m[None, :]])
+            chosen_ang = np.append(chosen_ang, a)
             if len(chosen) == cfg.top_k:
                 break
     if not chosen:
+        every = np.arange(n_pairs)
+        n_blocked = _count_unique_pairs(table, np.concatenate(blocked)) if blocked else 0
         return GraspPlan(best=None, candidates=(), reason=(
-            f"none of {n_unique} scored pairs is feasible: {n_fric} fail the "
+            f"none of {_count_unique_pairs(table, every)} scored pairs is feasible: "
+            f"{_count_unique_pairs(table, np.setdiff1d(every, passing))} fail the "
             f"{cfg.friction_cone_deg:g} deg friction cone, the other {n_blocked} have a "
             f"finger pad blocked by object pixels"))
     grasps = tuple(_make_grasp(table, k) for k in chosen)

@@ -10,6 +10,7 @@ BENCH_MODULES = (
     "serial",
     "sim",
     "ik",
+    "plan",
 )
 
 
