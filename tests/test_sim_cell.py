@@ -361,3 +361,18 @@ def test_slip_drops_the_object_during_transport(ik):
     assert not after.held and after.z_m < c.cfg.kinematics.belt_height_m + 0.05
     assert np.all(c.gripper.state().pad_forces_n() < c.cfg.gripper.contact_threshold_n)
     c.disconnect()
+
+
+def test_a_released_object_lands_in_the_bin(cell, ik):
+    truth = cell.spawn([("tennis_ball", 2)], seed=4)[0]
+    pick(cell, ik, truth)
+    px, py, pz = cell.cfg.tree.place_position_m
+    over_bin = ik.solve(px, py, pz, 0.0, cell.arm.state().q_rad)
+    assert over_bin.ok
+    assert move(cell, over_bin.q_rad) is MotionStatus.SUCCEEDED
+    assert cell.ground_truth()[0].held  # carried all the way
+    cell.gripper.open()
+    run_until_done(cell.gripper.poll, cell.clock)
+    cell.clock.sleep(1.0)
+    placed = cell.ground_truth()[0]
+    assert placed.in_bin and not placed.held and not placed.on_belt and placed.area is None

@@ -276,7 +276,8 @@ class SimCell:
             raise
         mujoco.mj_forward(self.model, self.data)
         self.step_for(self.cfg.sim.spawn_settle_s)
-        return [self._truth(i) for i in new]
+        held = self._held_bodies()
+        return [self._truth(i, held) for i in new]
 
     def clear_objects(self) -> None:
         """Park every object (off the cell, no contacts)."""
@@ -290,7 +291,8 @@ class SimCell:
     def ground_truth(self) -> list[ObjectTruth]:
         """Every spawned object, in spawn-pool order."""
         self._require()
-        return [self._truth(i) for i in self._instances if i.active]
+        held = self._held_bodies()
+        return [self._truth(i, held) for i in self._instances if i.active]
 
     def _held_bodies(self) -> set[int]:
         """Bodies touched by both pads."""

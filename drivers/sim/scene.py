@@ -229,7 +229,7 @@ def _add_gripper(spec: mujoco.MjSpec, cfg: CellConfig) -> None:
         act = spec.add_actuator(name=f"act_finger_{pad}", target=f"finger_joint_{pad}",
                                 trntype=mujoco.mjtTrn.mjTRN_JOINT)
         kp = cfg.sim.finger_kp_n_m
-        kv = 2.0 * math.sqrt(kp * FINGER_MASS_KG) * 2.0
+        kv = 2.0 * (2.0 * math.sqrt(kp * FINGER_MASS_KG))  # twice critical: no bounce on contact
         act.gaintype = mujoco.mjtGain.mjGAIN_FIXED
         act.gainprm[0] = kp
         act.biastype = mujoco.mjtBias.mjBIAS_AFFINE
