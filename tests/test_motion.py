@@ -230,3 +230,21 @@ def test_motion_config_validates_its_tolerances():
     from bt_grasp.errors import ConfigError
     with pytest.raises(ConfigError, match="path_tolerance_m"):
         MotionConfig(path_tolerance_m=0.0)
+
+
+@settings(max_examples=12, deadline=None)
+@given(x=st.floats(-0.481, 0.935), y=st.floats(0.355, 0.547), yaw=st.floats(-math.pi / 2, math.pi / 2))
+def test_any_belt_pick_is_planned_within_limits_or_refused_with_a_reason(solver, limits, x, y, yaw):
+    g = RobotGrasp(x_m=x, y_m=y, yaw_rad=yaw, oz_rad=math.pi + yaw, width_m=0.05)
+    plan = plan_pick(solver, Q_READY, g, KIN, MOT)
+    if not plan.ok:
+        assert plan.reason and plan.ik_reason in ("out_of_reach", "joint_limits", "no_convergence")
+        return
+    _, z_grasp, _ = pick_heights_m(KIN)
+    np.testing.assert_allclose(solver.fk(plan.q_grasp)[0], [x, y, z_grasp], atol=POS_ATOL_M)
+    for traj in (plan.approach, plan.descend, plan.lift):
+        assert_within_limits(traj, limits)
+    for traj in (plan.descend, plan.lift):
+        for q in traj.q_rad[::25]:
+            p, _ = solver.fk(q)
+            assert math.hypot(p[0] - x, p[1] - y) <= MOT.path_tolerance_m
