@@ -23,7 +23,7 @@ import numpy as np
 
 from bt_grasp.config import CellConfig
 from bt_grasp.drivers.protocols import PADS, TAXELS_PER_PAD
-from bt_grasp.robot_model import ARM_JOINTS, TCP_FRAME, panda_urdf_text_for_mujoco
+from bt_grasp.robot_model import ARM_JOINTS, panda_urdf_text_for_mujoco
 from bt_grasp.drivers.sim.objects import OBJECT_NAMES, OBJECTS, ObjectSpec, geom_volume_m3
 
 # Collision bits.
@@ -389,5 +389,4 @@ def build_scene(cfg: CellConfig) -> BuiltScene:
     return BuiltScene(model, geo, tuple(pool))
 
 
-__all__ = ["BuiltScene", "CameraGeometry", "PoolEntry", "build_scene", "add_object", "TCP_FRAME",
-           "CAMERA_NAME"]
+__all__ = ["BuiltScene", "CameraGeometry", "PoolEntry", "build_scene", "add_object", "CAMERA_NAME"]
