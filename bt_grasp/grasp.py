@@ -70,7 +70,7 @@ from bt_grasp.perception import DetectedObject
 METHOD = "novel"
 RAD_TO_DEG = 180.0 / math.pi
 DEG_TO_RAD = math.pi / 180.0
-_PAD_CHUNK = 32  # candidates whose pads are checked per vectorised batch
+_PAD_CHUNK = 32  # largest batch of candidates whose pads are checked in one vectorised test
 
 
 @dataclass(frozen=True)
@@ -320,8 +320,16 @@ def search_pairs(obj: DetectedObject, cfg: GraspConfig) -> PairTable:
     # u span is less than `span`, so the key orders rows first; ties keep the point order).
     span = float(qu.max() - qu.min()) + 1.0 if len(qu) else 1.0
     order = np.argsort(group * span + (qu - (qu.min() if len(qu) else 0.0)), kind="stable")
-    g, pidx = group[order], pidx[order]
+    g, pidx, qs = group[order], pidx[order], qu[order]
     a, b = _pairs_within_groups(g)
+    # Two points of one row are less than 1 px apart in rotated v, so d >= min_width_px needs
+    # a rotated-u gap above sqrt(min^2 - 1), and d <= max_width_px a gap of at most max: a
+    # cheap test on the sorted u that drops most pairs (neighbours on one side) before the
+    # exact test on d. The 1e-6 px margins cover rounding in the rotation.
+    gap = qs[b] - qs[a]
+    du_lo = math.sqrt(max(cfg.min_width_px ** 2 - 1.0, 0.0)) - 1e-6
+    band = (gap > du_lo) & (gap <= cfg.max_width_px + 1e-6)
+    a, b = a[band], b[band]
     i, j = pidx[a], pidx[b]
     if double:
         ok = (label[i] == 0) != (label[j] == 0)
@@ -356,94 +364,15 @@ def thesis_best_index(table: PairTable) -> int | None:
 
 
 # --------------------------------------------------------------------------- feasibility
-def friction_ok(table: PairTable, cfg: GraspConfig) -> np.ndarray:
-    """Condition 1 for every pair: both outward normals within the cone of the closing line."""
-    p1, p2 = table.points[table.i], table.points[table.j]
-    e = (p2 - p1) / table.d_px[:, None]
-    n1, n2 = table.normals[table.i], table.normals[table.j]
-    cos_min = math.cos(cfg.friction_cone_deg * DEG_TO_RAD)
-    # At p1 the material must face -e (the finger comes from beyond p1 towards p2), at p2 +e.
-    c1 = -(n1[:, 0] * e[:, 0] + n1[:, 1] * e[:, 1])
-    c2 = n2[:, 0] * e[:, 0] + n2[:, 1] * e[:, 1]
-    return (c1 >= cos_min) & (c2 >= cos_min)
-
-
-@functools.lru_cache(maxsize=8)
-def _pad_offsets(depth_px: float, length_px: float) -> tuple[np.ndarray, np.ndarray]:
-    """Sample offsets (along the closing line from the box's start, across it) of one pad box.
-
-    One sample per pixel or closer in both directions, so no pixel of the box is skipped.
-    """
-    n_depth = int(math.ceil(depth_px)) + 1
-    n_len = int(math.ceil(length_px)) + 1
-    depth = np.linspace(0.0, depth_px, n_depth)
-    across = np.linspace(-length_px / 2.0, length_px / 2.0, n_len)
-    dd, aa = np.meshgrid(depth, across, indexing="ij")
-    dd, aa = dd.ravel(), aa.ravel()
-    dd.flags.writeable = False
-    aa.flags.writeable = False
-    return dd, aa
-
-
-def pad_start_px(cos_tilt: np.ndarray, cfg: GraspConfig) -> np.ndarray:
-    """Where each pad's free-room box starts, beyond its contact along the closing line.
-
-    ``pad_clearance_px`` beyond the point where the closing pad first touches the contact's
-    tangent line: a flat pad meeting a surface tilted by ``tilt`` (at most the friction cone)
-    touches it with its edge, ``pad_length_px / 2 * tan(tilt)`` before the contact. Without
-    this a flat side seen 10 degrees off a search direction would block its own pad.
-    """
-    c = np.clip(cos_tilt, 1e-9, 1.0)
-    tan_tilt = np.sqrt(np.maximum(1.0 - c * c, 0.0)) / c
-    return cfg.pad_clearance_px + cfg.pad_length_px / 2.0 * tan_tilt
-
-
-def pads_free(contacts: np.ndarray, outward: np.ndarray, start_px: np.ndarray,
-              occupancy: np.ndarray, cfg: GraspConfig) -> np.ndarray:
-    """Condition 2 for K contacts (K, 2), outward unit directions (K, 2) and box starts (K,)."""
-    dd, aa = _pad_offsets(cfg.pad_depth_px, cfg.pad_length_px)
-    depth = start_px[:, None] + dd[None, :]  # (K, S)
-    lat = np.stack([-outward[:, 1], outward[:, 0]], axis=1)  # across the closing line
-    su = contacts[:, 0:1] + outward[:, 0:1] * depth + lat[:, 0:1] * aa
-    sv = contacts[:, 1:2] + outward[:, 1:2] * depth + lat[:, 1:2] * aa
-    iu = np.floor(su + 0.5).astype(np.int64)
-    iv = np.floor(sv + 0.5).astype(np.int64)
-    h, w = occupancy.shape
-    inside = (iu >= 0) & (iu < w) & (iv >= 0) & (iv < h)
-    hit = np.zeros(iu.shape, bool)
-    hit[inside] = occupancy[iv[inside], iu[inside]] > 0
-    return ~hit.any(axis=1)
-
-
-def contact_cosines(table: PairTable) -> tuple[np.ndarray, np.ndarray]:
-    """cos of the angle between each contact's outward normal and its outward closing direction.
-
-    At p1 the finger comes from beyond p1 towards p2, so the material must face -e there;
-    at p2 it must face +e (e the unit vector p1 -> p2).
-    """
-    eu, ev = table.eu_px / table.d_px, table.ev_px / table.d_px
-    nu, nv = table.normals[:, 0], table.normals[:, 1]
-    i, j = table.i, table.j
-    c1 = -(nu[i] * eu + nv[i] * ev)
-    c2 = nu[j] * eu + nv[j] * ev
-    return c1, c2
-
-
-def friction_ok(table: PairTable, cfg: GraspConfig) -> np.ndarray:
-    """Condition 1 for every pair: both outward normals within the cone of the closing line."""
-    c1, c2 = contact_cosines(table)
-    cos_min = math.cos(cfg.friction_cone_deg * DEG_TO_RAD)
-    return (c1 >= cos_min) & (c2 >= cos_min)
-
-
 def pair_pads_free(table: PairTable, idx: np.ndarray, cos1: np.ndarray, cos2: np.ndarray,
                    occupancy: np.ndarray, cfg: GraspConfig) -> np.ndarray:
     """Condition 2 for the pairs ``idx`` of the table (cos1/cos2 from contact_cosines)."""
     p1, p2 = table.points[table.i[idx]], table.points[table.j[idx]]
     e = (p2 - p1) / table.d_px[idx][:, None]
-    ok1 = pads_free(p1, -e, pad_start_px(cos1[idx], cfg), occupancy, cfg)
-    ok2 = pads_free(p2, e, pad_start_px(cos2[idx], cfg), occupancy, cfg)
-    return ok1 & ok2
+    # Both pads of every pair in one vectorised test: p1's pad beyond p1 (-e), p2's beyond p2.
+    free = pads_free(np.concatenate([p1, p2]), np.concatenate([-e, e]),
+                     pad_start_px(np.concatenate([cos1[idx], cos2[idx]]), cfg), occupancy, cfg)
+    return free[:len(idx)] & free[len(idx):]
 
 
 def _make_grasp(table: PairTable, k: int) -> Grasp:

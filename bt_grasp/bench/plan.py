@@ -17,7 +17,6 @@ than the literal loops at 9, a whole frame under 10 ms.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import time
 
@@ -73,19 +72,34 @@ def _literal(img: np.ndarray, cfg: CellConfig):
     return (t1 - t0) * 1e3, (t2 - t1) * 1e3, best
 
 
-def _time_frames(frames, fn, cfg, repeats):
-    """Per frame the fastest run's (detect ms, plan ms); the medians over frames."""
-    det, pln, outs = [], [], []
+def _time_frames(frames, runners, repeats):
+    """Per frame and runner the fastest run's (detect ms, plan ms); medians over frames.
+
+    The runners take turns on each frame (not one after the other over all frames), so a
+    change of machine load hits all of them alike.
+    """
+    per = {name: ([], [], []) for name in runners}
     for img in frames:
-        runs = [fn(img, cfg) for _ in range(repeats)]
-        fastest = min(runs, key=lambda r: r[0] + r[1])
-        det.append(fastest[0])
-        pln.append(fastest[1])
-        outs.append(fastest[2])
-    det_ms, plan_ms = float(np.median(det)), float(np.median(pln))
-    total_ms = float(np.median(np.add(det, pln)))
-    return {"detect_ms": det_ms, "plan_ms": plan_ms, "total_ms": total_ms,
-            "max_total_ms": float(np.max(np.add(det, pln)))}, outs
+        fastest = {name: None for name in runners}
+        for _ in range(repeats):
+            for name, (fn, cfg, reps) in runners.items():
+                if reps is not None and _ >= reps:
+                    continue
+                r = fn(img, cfg)
+                if fastest[name] is None or r[0] + r[1] < fastest[name][0] + fastest[name][1]:
+                    fastest[name] = r
+        for name in runners:
+            det, pln, outs = per[name]
+            det.append(fastest[name][0])
+            pln.append(fastest[name][1])
+            outs.append(fastest[name][2])
+    stats = {}
+    for name, (det, pln, outs) in per.items():
+        tot = np.add(det, pln)
+        stats[name] = ({"detect_ms": float(np.median(det)), "plan_ms": float(np.median(pln)),
+                        "total_ms": float(np.median(tot)), "max_total_ms": float(np.max(tot))},
+                       outs)
+    return stats
 
 
 def run(args: argparse.Namespace) -> int:
@@ -94,9 +108,13 @@ def run(args: argparse.Namespace) -> int:
     cfg180 = cfg.with_section("grasp", rotations=180)
     frames = [random_scene(seed, n_objects=args.objects) for seed in range(args.frames)]
     _novel(frames[0], cfg9)  # warm-up: first calls allocate and load OpenCV's kernels
-    lit, lit_out = _time_frames(frames, _literal, cfg9, max(1, min(args.repeats, 2)))
-    n9, n9_out = _time_frames(frames, _novel, cfg9, args.repeats)
-    n180, _ = _time_frames(frames, _novel, cfg180, args.repeats)
+    literal_reps = max(1, min(args.repeats, 2))  # slow: two runs are enough to take the best
+    stats = _time_frames(frames, {
+        "literal loops, 9 rotations": (_literal, cfg9, literal_reps),
+        "novel, 9 rotations": (_novel, cfg9, None),
+        "novel, 180 rotations": (_novel, cfg180, None),
+    }, args.repeats)
+    (lit, lit_out), (n9, n9_out), (n180, _) = stats.values()
     # The same thesis answer: where the novel best is feasible-and-thesis-best, they agree.
     agree = sum(1 for a, b in zip(n9_out, lit_out)
                 if a is not None and a.best is not None and b is not None
