@@ -364,6 +364,67 @@ def thesis_best_index(table: PairTable) -> int | None:
 
 
 # --------------------------------------------------------------------------- feasibility
+@functools.lru_cache(maxsize=8)
+def _pad_offsets(depth_px: float, length_px: float) -> tuple[np.ndarray, np.ndarray]:
+    """Sample offsets (along the closing line from the box's start, across it) of one pad box.
+
+    One sample per pixel or closer in both directions, so no pixel of the box is skipped.
+    """
+    n_depth = int(math.ceil(depth_px)) + 1
+    n_len = int(math.ceil(length_px)) + 1
+    depth = np.linspace(0.0, depth_px, n_depth)
+    across = np.linspace(-length_px / 2.0, length_px / 2.0, n_len)
+    dd, aa = np.meshgrid(depth, across, indexing="ij")
+    dd, aa = dd.ravel(), aa.ravel()
+    dd.flags.writeable = False
+    aa.flags.writeable = False
+    return dd, aa
+
+
+def pad_start_px(cos_tilt: np.ndarray, cfg: GraspConfig) -> np.ndarray:
+    """Where each pad's free-room box starts, beyond its contact along the closing line.
+
+    ``pad_clearance_px`` beyond the point where the closing pad first touches the contact's
+    tangent line: a flat pad meeting a surface tilted by ``tilt`` (at most the friction cone)
+    touches it with its edge, ``pad_length_px / 2 * tan(tilt)`` before the contact. Without
+    this a flat side seen 10 degrees off a search direction would block its own pad.
+    """
+    c = np.clip(cos_tilt, 1e-9, 1.0)
+    tan_tilt = np.sqrt(np.maximum(1.0 - c * c, 0.0)) / c
+    return cfg.pad_clearance_px + cfg.pad_length_px / 2.0 * tan_tilt
+
+
+def pads_free(contacts: np.ndarray, outward: np.ndarray, start_px: np.ndarray,
+              occupancy: np.ndarray, cfg: GraspConfig) -> np.ndarray:
+    """Condition 2 for K contacts (K, 2), outward unit directions (K, 2) and box starts (K,)."""
+    dd, aa = _pad_offsets(cfg.pad_depth_px, cfg.pad_length_px)
+    depth = start_px[:, None] + dd[None, :]  # (K, S)
+    lat = np.stack([-outward[:, 1], outward[:, 0]], axis=1)  # across the closing line
+    su = contacts[:, 0:1] + outward[:, 0:1] * depth + lat[:, 0:1] * aa
+    sv = contacts[:, 1:2] + outward[:, 1:2] * depth + lat[:, 1:2] * aa
+    iu = np.floor(su + 0.5).astype(np.int64)
+    iv = np.floor(sv + 0.5).astype(np.int64)
+    h, w = occupancy.shape
+    inside = (iu >= 0) & (iu < w) & (iv >= 0) & (iv < h)
+    hit = np.zeros(iu.shape, bool)
+    hit[inside] = occupancy[iv[inside], iu[inside]] > 0
+    return ~hit.any(axis=1)
+
+
+def contact_cosines(table: PairTable) -> tuple[np.ndarray, np.ndarray]:
+    """cos of the angle between each contact's outward normal and its outward closing direction.
+
+    At p1 the finger comes from beyond p1 towards p2, so the material must face -e there;
+    at p2 it must face +e (e the unit vector p1 -> p2).
+    """
+    eu, ev = table.eu_px / table.d_px, table.ev_px / table.d_px
+    nu, nv = table.normals[:, 0], table.normals[:, 1]
+    i, j = table.i, table.j
+    c1 = -(nu[i] * eu + nv[i] * ev)
+    c2 = nu[j] * eu + nv[j] * ev
+    return c1, c2
+
+
 def pair_pads_free(table: PairTable, idx: np.ndarray, cos1: np.ndarray, cos2: np.ndarray,
                    occupancy: np.ndarray, cfg: GraspConfig) -> np.ndarray:
     """Condition 2 for the pairs ``idx`` of the table (cos1/cos2 from contact_cosines)."""
