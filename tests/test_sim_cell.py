@@ -20,6 +20,7 @@ TICK_S = 0.01
 POS_ATOL_M = 1e-3
 TRACKING_ATOL_RAD = 5e-3  # during a motion at the default speed scaling
 LIFT_MIN_M = 0.1  # the object's base above the belt after the lift
+SQUEEZE_RTOL = 0.2  # pad force vs the close force (the fingers' coupling shares it unevenly)
 
 
 def quintic(q0, q1, duration_s, dt_s=0.001) -> JointTrajectory:
@@ -178,14 +179,20 @@ def test_gripper_matches_the_thesis_gripper(cell):
     m = cell.model
     import mujoco
 
-    pad = m.geom_size[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "pad_0")]
-    assert 2 * pad[0] == pytest.approx(0.041) and 2 * pad[2] == pytest.approx(0.0305)
+    # Each pad: 7 taxels side by side, 41 x 30.5 mm in all.
+    for k in range(PADS):
+        ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"pad_{k}_{i}")
+               for i in range(TAXELS_PER_PAD)]
+        x = [cell.model.geom_pos[i][0] for i in ids]
+        span = (x[-1] + m.geom_size[ids[-1]][0]) - (x[0] - m.geom_size[ids[0]][0])
+        assert span == pytest.approx(0.041) and np.all(np.diff(x) > 0)
+        assert all(2 * m.geom_size[i][2] == pytest.approx(0.0305) for i in ids)
     assert cell.gripper.state().width_m >= 0.117  # 100 px, the planner's widest grasp
     assert cell.gripper.state().taxels_n.shape == (PADS, TAXELS_PER_PAD)
     # At yaw 0 the fingers close along the base y axis: the pads sit at +-y of the TCP.
     tcp, _ = cell.tcp_pose()
-    ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"pad_{k}") for k in range(PADS)]
-    offsets = cell.data.geom_xpos[ids] - tcp
+    ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"pad_{k}_3") for k in range(PADS)]
+    offsets = cell.data.geom_xpos[ids] - tcp  # the middle taxels
     assert np.all(np.abs(offsets[:, 0]) < 1e-6) and np.all(np.abs(offsets[:, 2]) < 1e-6)
     assert offsets[0, 1] == pytest.approx(-offsets[1, 1])
     assert abs(offsets[0, 1]) > 0.05
@@ -211,6 +218,15 @@ def test_a_closed_top_down_grasp_lifts_each_object(cell, ik, name):
     closed, _ = pick(cell, ik, truth)
     threshold = cell.cfg.gripper.contact_threshold_n
     assert np.all(closed.pad_forces_n() > threshold), closed.pad_forces_n()
+    # The taxels measure the squeeze: each pad's sum is the force-limited close force.
+    np.testing.assert_allclose(closed.pad_forces_n(), cell.cfg.gripper.close_force_n,
+                               rtol=SQUEEZE_RTOL)
+    # Where: a ball presses on the middle of each pad, a flat face on every taxel.
+    if OBJECTS[name].rolls:
+        assert np.all(np.argmax(closed.taxels_n, axis=1) == TAXELS_PER_PAD // 2)
+        assert np.all(closed.taxels_n[:, [0, -1]] == 0.0)
+    if name in ("sponge", "wood_block"):
+        assert np.all(closed.taxels_n > 0.0)
     assert 0.01 < closed.width_m < 0.11  # stopped on the object
     lifted = cell.ground_truth()[0]
     assert lifted.held and not lifted.on_belt

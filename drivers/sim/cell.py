@@ -138,8 +138,9 @@ class SimCell:
         self._arm_act = np.arange(len(ARM_JOINTS))
         self._finger_act = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR,
                                                        f"act_finger_{k}") for k in range(PADS)])
-        self._pad_geoms = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"pad_{k}")
-                                    for k in range(PADS)])
+        # Every taxel's geom -> its pad.
+        self._pad_of_geom = {mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"pad_{k}_{i}"): k
+                             for k in range(PADS) for i in range(TAXELS_PER_PAD)}
         self._tcp_body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, TCP_FRAME)
         self._instances = [_Instance(e, m) for e in self.scene.pool]
         for inst in self._instances:
@@ -298,7 +299,7 @@ class SimCell:
         """Bodies touched by both pads."""
         d, m = self.data, self.model
         touched: dict[int, set[int]] = {}
-        pads = {int(g): k for k, g in enumerate(self._pad_geoms)}
+        pads = self._pad_of_geom
         for c in range(d.ncon):
             g1, g2 = int(d.contact.geom1[c]), int(d.contact.geom2[c])
             for ga, gb in ((g1, g2), (g2, g1)):

@@ -44,7 +44,15 @@ FINGER_ROOT_Z_M = 2 * HOUSING_HALF_M[2]  # the fingers hang from the housing's u
 HOUSING_RGBA = (0.85, 0.85, 0.85, 1.0)
 TCP_OFFSET_Z_M = 0.1034  # panda_hand -> panda_hand_tcp
 PAD_FRICTION = 1.0  # foam-covered rubber
-TAXEL_SITE_DEPTH_M = 0.004  # how far a taxel site reaches out of the pad into the gap
+TAXEL_SITE_DEPTH_M = 0.002  # how far a taxel site reaches out of the pad into the gap
+# Taxels are separate patches with a gap between them. MuJoCo's touch sensor counts a contact
+# in every site that the contact's normal ray crosses: at an edge contact (a ball pressing on
+# the rim of the next taxel) the ray is slightly tilted, and without a gap wider than its drift
+# through the site it would be counted by two taxels.
+TAXEL_GAP_M = 0.001
+# A face-to-face contact has its points on the taxel's edges: each site reaches this far past
+# its taxel (well under half the gap) so that rounding does not drop them.
+TAXEL_SITE_EDGE_M = 0.0002
 # Contact points on the pad's rim must count: the outer taxels' sites and every site's height
 # reach this far past the pad's edges.
 TAXEL_SITE_RIM_M = 0.002
@@ -181,7 +189,8 @@ def _add_gripper(spec: mujoco.MjSpec, cfg: CellConfig) -> None:
                             rgba=list(HOUSING_RGBA), mass=0.6)
     housing.contype, housing.conaffinity = ARM_BIT, 0
     half_open = cfg.gripper.max_opening_m / 2.0
-    taxel_len = PAD_LENGTH_M / TAXELS_PER_PAD
+    taxel_len = (PAD_LENGTH_M - (TAXELS_PER_PAD - 1) * TAXEL_GAP_M) / TAXELS_PER_PAD
+    pitch = taxel_len + TAXEL_GAP_M
     # The finger body's origin is where the pad surface is; the joint moves it along +-y.
     for pad, sign in enumerate((1.0, -1.0)):
         finger = hand.add_body(name=f"finger_{pad}", pos=[0.0, 0.0, 0.0])
@@ -201,20 +210,25 @@ def _add_gripper(spec: mujoco.MjSpec, cfg: CellConfig) -> None:
                                     pos=[0.0, y_back, (z_top + z_bot) / 2.0],
                                     rgba=[0.3, 0.3, 0.32, 1.0], mass=FINGER_MASS_KG)
         body_geom.contype, body_geom.conaffinity = PAD_BIT, 0
-        pad_geom = finger.add_geom(name=f"pad_{pad}", type=mujoco.mjtGeom.mjGEOM_BOX,
-                                   size=[PAD_LENGTH_M / 2.0, PAD_THICKNESS_M / 2.0,
-                                         PAD_HEIGHT_M / 2.0],
-                                   pos=[0.0, sign * PAD_THICKNESS_M / 2.0, TCP_OFFSET_Z_M],
-                                   rgba=[0.1, 0.1, 0.1, 1.0], mass=0.005)
-        pad_geom.contype, pad_geom.conaffinity = PAD_BIT, 0
-        pad_geom.friction = [PAD_FRICTION, 0.005, 0.0001]
-        pad_geom.condim = 4
-        # Foam: a softer contact than the default, so the pad gives a few tenths of a mm.
-        pad_geom.solref = [0.005, 1.0]
         for k in range(TAXELS_PER_PAD):
-            x_lo = -PAD_LENGTH_M / 2.0 + k * taxel_len - (TAXEL_SITE_RIM_M if k == 0 else 0.0)
-            x_hi = (-PAD_LENGTH_M / 2.0 + (k + 1) * taxel_len
-                    + (TAXEL_SITE_RIM_M if k == TAXELS_PER_PAD - 1 else 0.0))
+            # One box per taxel: MuJoCo puts a box-box contact's points at the corners of the
+            # touching patch, so a single pad box would load only its two end taxels; with a
+            # box per taxel every taxel under a flat face takes its share, as under the foam.
+            x_mid = -PAD_LENGTH_M / 2.0 + taxel_len / 2.0 + k * pitch
+            pad_geom = finger.add_geom(name=f"pad_{pad}_{k}", type=mujoco.mjtGeom.mjGEOM_BOX,
+                                       size=[taxel_len / 2.0, PAD_THICKNESS_M / 2.0,
+                                             PAD_HEIGHT_M / 2.0],
+                                       pos=[x_mid, sign * PAD_THICKNESS_M / 2.0, TCP_OFFSET_Z_M],
+                                       rgba=[0.1, 0.1, 0.1, 1.0], mass=0.005 / TAXELS_PER_PAD)
+            pad_geom.contype, pad_geom.conaffinity = PAD_BIT, 0
+            pad_geom.friction = [PAD_FRICTION, 0.005, 0.0001]
+            pad_geom.condim = 4
+            # Foam: a softer contact than the default, so the pad gives a few tenths of a mm.
+            pad_geom.solref = [0.005, 1.0]
+            # The site covers its taxel (and, for the outer ones, the pad's rim).
+            x_lo = x_mid - taxel_len / 2.0 - (TAXEL_SITE_RIM_M if k == 0 else TAXEL_SITE_EDGE_M)
+            x_hi = x_mid + taxel_len / 2.0 + (TAXEL_SITE_RIM_M if k == TAXELS_PER_PAD - 1
+                                              else TAXEL_SITE_EDGE_M)
             # The site straddles the pad surface (y = 0): contact points lie mid-penetration.
             finger.add_site(name=f"taxel_{pad}_{k}", type=mujoco.mjtGeom.mjGEOM_BOX,
                             size=[(x_hi - x_lo) / 2.0,
