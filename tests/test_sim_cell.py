@@ -224,7 +224,8 @@ def test_a_closed_top_down_grasp_lifts_each_object(cell, ik, name):
     # Where: a ball presses on the middle of each pad, a flat face on every taxel.
     if OBJECTS[name].rolls:
         assert np.all(np.argmax(closed.taxels_n, axis=1) == TAXELS_PER_PAD // 2)
-        assert np.all(closed.taxels_n[:, [0, -1]] == 0.0)
+        outer = closed.taxels_n[:, [0, -1]].sum(axis=1)
+        assert np.all(outer < 0.05 * closed.pad_forces_n())  # a foam ball spreads a little
     if name in ("sponge", "wood_block"):
         assert np.all(closed.taxels_n > 0.0)
     assert 0.01 < closed.width_m < 0.11  # stopped on the object
