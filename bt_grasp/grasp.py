@@ -398,16 +398,15 @@ def pads_free(contacts: np.ndarray, outward: np.ndarray, start_px: np.ndarray,
               occupancy: np.ndarray, cfg: GraspConfig) -> np.ndarray:
     """Condition 2 for K contacts (K, 2), outward unit directions (K, 2) and box starts (K,)."""
     dd, aa = _pad_offsets(cfg.pad_depth_px, cfg.pad_length_px)
-    depth = start_px[:, None] + dd[None, :]  # (K, S)
-    lat = np.stack([-outward[:, 1], outward[:, 0]], axis=1)  # across the closing line
-    su = contacts[:, 0:1] + outward[:, 0:1] * depth + lat[:, 0:1] * aa
-    sv = contacts[:, 1:2] + outward[:, 1:2] * depth + lat[:, 1:2] * aa
-    iu = np.floor(su + 0.5).astype(np.int64)
-    iv = np.floor(sv + 0.5).astype(np.int64)
+    depth = start_px[:, None] + dd  # (K, S): along the closing line
+    ou, ov = outward[:, 0:1], outward[:, 1:2]  # across it: (-ov, ou)
+    iu = np.floor(contacts[:, 0:1] + ou * depth - ov * aa + 0.5)
+    iv = np.floor(contacts[:, 1:2] + ov * depth + ou * aa + 0.5)
     h, w = occupancy.shape
     inside = (iu >= 0) & (iu < w) & (iv >= 0) & (iv < h)
-    hit = np.zeros(iu.shape, bool)
-    hit[inside] = occupancy[iv[inside], iu[inside]] > 0
+    flat = (np.clip(iv, 0, h - 1) * w + np.clip(iu, 0, w - 1)).astype(np.intp)
+    hit = occupancy.reshape(-1)[flat] != 0
+    hit &= inside
     return ~hit.any(axis=1)
 
 
@@ -480,14 +479,84 @@ def _count_unique_pairs(table: PairTable, idx: np.ndarray) -> int:
     return int(len(np.unique(table.i[idx] * len(table.points) + table.j[idx])))
 
 
+def _walk_candidates(table: PairTable, order: np.ndarray, cos1: np.ndarray, cos2: np.ndarray,
+                     occupancy: np.ndarray, cfg: GraspConfig) -> list[int]:
+    """Up to top_k pairs of ``order`` (best first): each feasible and distinct from those before.
+
+    The result is that of the plain walk (take a pair if its pads are free and it is distinct
+    from every pair taken so far), computed with few pad tests, the costly part. Rounds work
+    on a window of the pending pairs; pairs not distinct from a taken one are dropped unseen.
+    Optimistic rounds (while no pad was found blocked, the usual case) test only the greedy
+    chain of mutually distinct pairs and take it up to its first blocked pair. After a blocked
+    pad, rounds test every pair of the window at once and walk the whole window.
+    """
+    pending = order
+    chosen: list[int] = []
+    chosen_mid = np.zeros((0, 2))
+    chosen_ang = np.zeros(0)
+    known: dict[int, bool] = {}
+    window = _PAD_CHUNK
+    speculate = False
+    while len(pending) and len(chosen) < cfg.top_k:
+        covered = window >= len(pending)  # this round sees every pending pair
+        cand = pending[:window]
+        p1, p2 = table.points[table.i[cand]], table.points[table.j[cand]]
+        mid = (p1 + p2) / 2.0
+        ang = np.arctan2(p2[:, 1] - p1[:, 1], p2[:, 0] - p1[:, 0])
+        if chosen:
+            new = _distinct(mid, ang, chosen_mid, chosen_ang, cfg).all(axis=1)
+            cand, mid, ang = cand[new], mid[new], ang[new]
+            pending = np.concatenate([cand, pending[window:]])
+        if len(cand) == 0:
+            continue  # the window held only pairs like taken ones, now dropped
+        differs = _distinct(mid, ang, mid, ang, cfg).tolist()
+        keys = cand.tolist()
+        if speculate:
+            test = [x for x in range(len(cand)) if keys[x] not in known]
+        else:
+            chain: list[int] = []
+            for x in range(len(cand)):
+                if all(differs[x][y] for y in chain):
+                    chain.append(x)
+                    if len(chosen) + len(chain) == cfg.top_k:
+                        break
+            test = [x for x in chain if keys[x] not in known]
+        if test:
+            free = pair_pads_free(table, cand[test], cos1, cos2, occupancy, cfg)
+            known.update(zip(cand[test].tolist(), free.tolist()))
+        taken: list[int] = []
+        stop = len(cand)  # the walk decided the window up to here
+        for x in range(len(cand)):
+            if not all(differs[x][y] for y in taken):
+                continue  # like a pair taken this round
+            if keys[x] not in known:
+                stop = x  # optimistic round: the chain ended before this pair
+                break
+            if known[keys[x]]:
+                taken.append(x)
+                if len(chosen) + len(taken) == cfg.top_k:
+                    break
+            elif not speculate:
+                speculate = True  # a blocked pad: later pairs of the window are undecided
+                stop = x + 1
+                break
+        chosen += [keys[x] for x in taken]
+        chosen_mid = np.vstack([chosen_mid, mid[taken]])
+        chosen_ang = np.append(chosen_ang, ang[taken])
+        pending = pending[stop:]  # the first `stop` pairs are taken, blocked or like a taken one
+        if covered and stop == len(cand):
+            break
+    return chosen
+
+
 def plan_grasp(obj: DetectedObject, occupancy: np.ndarray, cfg: GraspConfig) -> GraspPlan:
     """The thesis's best grasp of ``obj`` among the physically feasible pairs, and runners-up.
 
-    The friction test runs on every pair at once; the pairs that pass are walked best first.
-    One that is not distinct from an already chosen grasp is passed over before its pads are
-    checked (the costly test); the others are checked in growing vectorised batches (the best
-    pair alone first: usually it is feasible) until ``top_k`` are chosen or the pairs run out.
-    The same contour pair found again at another rotation is never distinct from itself.
+    The friction test runs on every pair at once; the pairs that pass are walked best first
+    and a pair is taken when its pads are free and it is distinct from every pair taken
+    before, until ``top_k`` are taken (see :func:`_walk_candidates` for how the pad test,
+    the costly one, is spared). The same contour pair found again at another rotation is
+    never distinct from itself.
     """
     _check_occupancy(occupancy)
     table = search_pairs(obj, cfg)
@@ -502,40 +571,13 @@ def plan_grasp(obj: DetectedObject, occupancy: np.ndarray, cfg: GraspConfig) -> 
     cos_min = math.cos(cfg.friction_cone_deg * DEG_TO_RAD)
     passing = np.flatnonzero((cos1 >= cos_min) & (cos2 >= cos_min))
     order = ranked_pairs(table, passing)
-    chosen: list[int] = []
-    chosen_mid = np.zeros((0, 2))
-    chosen_ang = np.zeros(0)
-    blocked: list[np.ndarray] = []
-    pos, size = 0, 1
-    while pos < len(order) and len(chosen) < cfg.top_k:
-        batch = order[pos:pos + size]
-        pos += len(batch)
-        size = min(size * 4, _PAD_CHUNK)
-        p1, p2 = table.points[table.i[batch]], table.points[table.j[batch]]
-        mid = (p1 + p2) / 2.0
-        ang = np.arctan2(p2[:, 1] - p1[:, 1], p2[:, 0] - p1[:, 0])
-        if chosen:
-            new = _distinct(mid, ang, chosen_mid, chosen_ang, cfg).all(axis=1)
-            batch, mid, ang = batch[new], mid[new], ang[new]
-            if len(batch) == 0:
-                continue
-        free = pair_pads_free(table, batch, cos1, cos2, occupancy, cfg)
-        blocked.append(batch[~free])
-        for k, m, a in zip(batch[free], mid[free], ang[free]):
-            if chosen and not _distinct(m, a, chosen_mid, chosen_ang, cfg).all():
-                continue
-            chosen.append(int(k))
-            chosen_mid = np.vstack([chosen_mid, m[None, :]])
-            chosen_ang = np.append(chosen_ang, a)
-            if len(chosen) == cfg.top_k:
-                break
+    chosen = _walk_candidates(table, order, cos1, cos2, occupancy, cfg)
     if not chosen:
         every = np.arange(n_pairs)
-        n_blocked = _count_unique_pairs(table, np.concatenate(blocked)) if blocked else 0
         return GraspPlan(best=None, candidates=(), reason=(
             f"none of {_count_unique_pairs(table, every)} scored pairs is feasible: "
             f"{_count_unique_pairs(table, np.setdiff1d(every, passing))} fail the "
-            f"{cfg.friction_cone_deg:g} deg friction cone, the other {n_blocked} have a "
-            f"finger pad blocked by object pixels"))
+            f"{cfg.friction_cone_deg:g} deg friction cone, the other "
+            f"{_count_unique_pairs(table, passing)} have a finger pad blocked by object pixels"))
     grasps = tuple(_make_grasp(table, k) for k in chosen)
     return GraspPlan(best=grasps[0], candidates=grasps, reason="")

@@ -11,8 +11,8 @@ import pytest
 from bt_grasp.config import CellConfig, GraspConfig
 from bt_grasp.errors import PlanningError
 from bt_grasp.grasp import (contact_cosines, is_distinct, outward_normals, pad_start_px,
-                            plan_grasp, search_pairs, search_rotations_deg, tangent_angles_deg,
-                            thesis_best_index)
+                            pair_pads_free, plan_grasp, search_pairs, search_rotations_deg,
+                            tangent_angles_deg, thesis_best_index)
 from bt_grasp.grasp_literal import literal_feasible_best, literal_search
 from bt_grasp.perception import detect
 from bt_grasp.testing_scenes import (add_noise, belt_centre, blank_frame, draw_arc, draw_box,
@@ -178,6 +178,46 @@ def test_candidates_are_best_first_distinct_and_at_most_top_k(name):
             assert is_distinct(plan.candidates[a], plan.candidates[b], GCFG)
     one = plan_grasp(obj, result.occupancy, dataclasses.replace(GCFG, top_k=1))
     assert one.candidates == (plan.best,)
+
+
+def _plain_walk(obj, occ, cfg):
+    """The definition of the candidates, one pair at a time: best first, take a pair when
+    both pads are free and it is distinct from every pair taken before."""
+    table = search_pairs(obj, cfg)
+    c1, c2 = contact_cosines(table)
+    cos_min = math.cos(math.radians(cfg.friction_cone_deg))
+    order = sorted(range(len(table.score)), key=lambda k: (-table.score[k], k))
+    taken = []
+    for k in order:
+        if min(c1[k], c2[k]) < cos_min:
+            continue
+        if not pair_pads_free(table, np.array([k]), c1, c2, occ, cfg)[0]:
+            continue
+        g = (tuple(table.points[table.i[k]]), tuple(table.points[table.j[k]]))
+        mid = ((g[0][0] + g[1][0]) / 2, (g[0][1] + g[1][1]) / 2)
+        ang = math.atan2(g[1][1] - g[0][1], g[1][0] - g[0][0])
+        if all(_differs(mid, ang, m, a, cfg) for _, m, a in taken):
+            taken.append((g, mid, ang))
+            if len(taken) == cfg.top_k:
+                break
+    return [g for g, _, _ in taken]
+
+
+def _differs(mid, ang, mid2, ang2, cfg) -> bool:
+    dang = abs(ang - ang2) % math.pi
+    return (math.dist(mid, mid2) > cfg.distinct_center_px
+            or min(dang, math.pi - dang) > math.radians(cfg.distinct_angle_deg))
+
+
+@pytest.mark.parametrize("seed", [0, 4, 6, 11])
+@pytest.mark.parametrize("top_k", [1, 5, 12])
+def test_candidates_are_those_of_the_plain_best_first_walk(seed, top_k):
+    cfg = dataclasses.replace(GCFG, top_k=top_k)
+    result = detect(random_scene(seed, n_objects=5), CELL.perception)
+    for obj in result.objects:
+        plan = plan_grasp(obj, result.occupancy, cfg)
+        assert [(g.p1_px, g.p2_px) for g in plan.candidates] == _plain_walk(
+            obj, result.occupancy, cfg)
 
 
 def test_the_same_pair_a_pixel_over_is_not_distinct():
