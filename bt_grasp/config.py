@@ -379,7 +379,7 @@ class SimConfig:
     area_x_ranges_m: tuple[tuple[float, float], ...] = ((0.45, 0.65), (0.25, 0.45),
                                                         (0.05, 0.25), (-0.15, 0.05))
     placement_margin_m: float = 0.008  # gap to the belt's edges and between spawned objects
-    placement_tries: int = 1000
+    placement_tries: int = 200
     instances_per_object: int = 2  # how many of each object can be on the belt at once
     spawn_settle_s: float = 0.05
     belt_speed_m_s: float = 0.1

@@ -44,6 +44,8 @@ FINGER_STILL_M_S = 2e-3
 ON_BELT_TOLERANCE_M = 0.01
 # Spawned objects start this far above the belt (so they settle instead of interpenetrating).
 SPAWN_LIFT_M = 0.0005
+# How many times spawn() draws a whole set of poses again when one object finds no room.
+PLACEMENT_RESTARTS = 20
 
 
 class SimError(InputError):
@@ -240,22 +242,43 @@ class SimCell:
             check_object_name(name)
             check_area(area, len(areas))
         rng = np.random.default_rng(seed) if seed is not None else self._rng
-        placed: list[_Footprint] = [_Footprint.of(t.name, t.x_m, t.y_m, t.yaw_rad)
-                                    for t in self.ground_truth()]
-        margin = self.cfg.sim.placement_margin_m
-        (by0, by1) = self.cfg.sim.belt_y_range_m
-        new: list[_Instance] = []
-        try:
+        chosen: list[_Instance] = []
+        for name, _ in objects:
+            inst = next((i for i in self._instances if i.entry.name == name and not i.active
+                         and i not in chosen), None)
+            if inst is None:
+                limit = self.cfg.sim.instances_per_object
+                raise SimError(f"no free {name}: at most {limit} of each object at once "
+                               "(sim.instances_per_object)")
+            chosen.append(inst)
+        existing = [_Footprint.of(t.name, t.x_m, t.y_m, t.yaw_rad) for t in self.ground_truth()]
+        poses = self._place(objects, existing, rng)
+        for inst, (x, y, yaw) in zip(chosen, poses):
+            self._activate(inst, x, y, yaw)
+        mujoco.mj_forward(self.model, self.data)
+        self.step_for(self.cfg.sim.spawn_settle_s)
+        held = self._held_bodies()
+        return [self._truth(i, held) for i in chosen]
+
+    def _place(self, objects: list[tuple[str, int]], existing: list["_Footprint"],
+               rng: np.random.Generator) -> list[tuple[float, float, float]]:
+        """Poses (x, y, yaw) for the objects, apart from each other and from ``existing``.
+
+        Objects are placed one after the other by rejection sampling; when one finds no spot
+        (the earlier ones took its area's room), the whole set is drawn again, up to
+        PLACEMENT_RESTARTS times, ``sim.placement_tries`` draws per object each time.
+        """
+        sim = self.cfg.sim
+        margin = sim.placement_margin_m
+        by0, by1 = sim.belt_y_range_m
+        failed = ("", 0)
+        for _ in range(PLACEMENT_RESTARTS):
+            placed = list(existing)
+            poses: list[tuple[float, float, float]] = []
             for name, area in objects:
-                inst = next((i for i in self._instances if i.entry.name == name and not i.active
-                             and i not in new), None)
-                if inst is None:
-                    limit = self.cfg.sim.instances_per_object
-                    raise SimError(f"no free {name}: at most {limit} of each object at once "
-                                   "(sim.instances_per_object)")
                 spec = OBJECTS[name]
-                lo, hi = areas[area - 1]
-                for _ in range(self.cfg.sim.placement_tries):
+                lo, hi = sim.area_x_ranges_m[area - 1]
+                for _ in range(sim.placement_tries):
                     yaw = float(rng.uniform(-math.pi, math.pi))
                     ey = spec.extent_along_y_m(yaw) + margin
                     if by1 - by0 < 2 * ey:
@@ -264,21 +287,17 @@ class SimCell:
                     y = float(rng.uniform(by0 + ey, by1 - ey))
                     fp = _Footprint.of(name, x, y, yaw)
                     if not any(fp.overlaps(other, margin) for other in placed):
+                        placed.append(fp)
+                        poses.append((x, y, yaw))
                         break
                 else:
-                    raise SimError(f"no free spot for {name} in area {area} after "
-                                   f"{self.cfg.sim.placement_tries} tries (sim.placement_tries)")
-                self._activate(inst, x, y, yaw)
-                placed.append(fp)
-                new.append(inst)
-        except SimError:
-            for inst in new:  # all or nothing
-                self._park(inst)
-            raise
-        mujoco.mj_forward(self.model, self.data)
-        self.step_for(self.cfg.sim.spawn_settle_s)
-        held = self._held_bodies()
-        return [self._truth(i, held) for i in new]
+                    failed = (name, area)
+                    break
+            if len(poses) == len(objects):
+                return poses
+        raise SimError(f"no free spot for {failed[0]} in area {failed[1]} "
+                       f"({PLACEMENT_RESTARTS} draws of the whole set, {sim.placement_tries} "
+                       "tries per object: sim.placement_tries)")
 
     def clear_objects(self) -> None:
         """Park every object (off the cell, no contacts)."""
