@@ -45,10 +45,15 @@ loop-by-loop reference, which must agree exactly):
    from the other contact to this one, i.e. the finger pushes into the surface within the
    friction cone. The normal is the tangent's perpendicular, from the same +-k neighbours.
 2. each finger pad has free room beyond its contact: no occupancy pixel (this object's or a
-   neighbour's) in the ``pad_length_px`` x ``pad_depth_px`` rectangle that starts
-   ``pad_clearance_px`` beyond the contact, outward along the closing line, centred on it.
-   For an O-shape's inner contact that room is inside the hole. Pixels outside the frame count
-   as free (nothing can be seen there).
+   neighbour's) in the ``pad_length_px`` (across the closing line) x ``pad_depth_px`` (along
+   it) rectangle centred on the closing line, outward beyond the contact. The rectangle
+   starts ``pad_clearance_px`` beyond the pad's first touch: a flat pad closing on a surface
+   tilted by ``tilt`` (at most the cone) touches it with its edge ``pad_length_px / 2 *
+   tan(tilt)`` before the contact, so the start is ``pad_clearance_px + pad_length_px / 2 *
+   tan(tilt)`` from the contact (otherwise a flat side seen 10 degrees off a search direction
+   would block its own pad). For an O-shape's inner contact the room is inside the hole.
+   The rectangle is sampled at least once per pixel in both directions (``floor(x + 0.5)``
+   to a pixel); pixels outside the frame count as free (nothing can be seen there).
 
 ``candidates`` are the best feasible pairs, best first, each *distinct* from every better one:
 its midpoint is more than ``distinct_center_px`` away, or its closing line's direction (mod

@@ -38,9 +38,12 @@ from bt_grasp.errors import InputError
 OBJECT_VALUE = 255  # occupancy value of object pixels (cv2.threshold's maxval)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class DetectedObject:
-    """One object: its outer contour, its holes, centre and area, in full-frame pixels."""
+    """One object: its outer contour, its holes, centre and area, in full-frame pixels.
+
+    Compared (and hashed) by identity: it holds arrays, whose ``==`` is element-wise.
+    """
 
     id: int
     kind: str  # "single" | "double" (at least one kept hole)
@@ -55,7 +58,7 @@ class DetectedObject:
         return (self.outer_px, *self.holes_px)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class PerceptionResult:
     objects: tuple[DetectedObject, ...]  # sorted by centroid u (leftmost first)
     target_id: int | None  # the leftmost object; None when there is none
