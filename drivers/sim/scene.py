@@ -5,7 +5,8 @@ The Panda is the very URDF the IK uses (:func:`bt_grasp.robot_model.panda_urdf_t
 so a configuration from the IK puts the simulated TCP (``panda_hand_tcp``) at the IK's pose.
 Its 0.08 m fingers are replaced by the thesis's gripper: two parallel fingers sliding along the
 TCP y axis, opening to ``gripper.max_opening_m``, each with a 41 x 30.5 mm foam pad centred on
-the TCP and 7 taxels read as MuJoCo touch sensors (box sites straddling the pad surface).
+the TCP made of 7 taxel patches, each read by a MuJoCo touch sensor (a box site straddling the
+patch's surface). The gripper's housing replaces the Franka Hand's collision mesh.
 
 Collisions use bit masks (MuJoCo collides two geoms when ``contype1 & conaffinity2`` or
 ``contype2 & conaffinity1``): the static cell (belt, bin, floor), the arm and the fingers touch
