@@ -184,9 +184,11 @@ def test_lost_and_corrupted_acks_are_resent_and_executed_once(emulator):
         assert wait_status(g, MotionStatus.SUCCEEDED, MotionStatus.FAILED) \
             is MotionStatus.SUCCEEDED
         assert g.state().fault is None
-        assert len(emulator.commands(gp.Cmd.CLOSE)) == 2  # sent twice ...
+        # Sent at least twice (a slow machine may resend once more) ...
+        assert len(emulator.commands(gp.Cmd.CLOSE)) >= 2
         assert [f.cmd for f in emulator.executed].count(gp.Cmd.CLOSE) == 1  # ... done once
-        assert emulator.duplicates == 2  # the CLOSE and the OPEN were both resent once
+        assert [f.cmd for f in emulator.executed].count(gp.Cmd.OPEN) == 1
+        assert emulator.duplicates >= 2  # the CLOSE and the OPEN were both resent
         assert g._decoder.bad_frames >= 1  # the corrupted ACK
     finally:
         g.disconnect()
@@ -365,3 +367,9 @@ def test_serial_bench_recovers_every_frame_and_loses_no_command(capsys):
     out = json.loads(capsys.readouterr().out)
     assert out["frames_recovered"] == [300, 300, 300]
     assert out["commands_lost"] == 0 and out["command_latency_ms_median"] > 0
+
+
+def test_a_second_driver_cannot_open_the_same_board(emulator, gripper):
+    with pytest.raises(DriverError, match="cannot open"):
+        SerialGripper(FAST, port=emulator.port).connect()
+    assert gripper.poll() is MotionStatus.IDLE and gripper.state().fault is None

@@ -51,7 +51,8 @@ class _Motion:
 def _default_serial_factory(**kwargs: Any) -> Any:
     import serial  # pyserial is a core dependency; imported here to keep module import light
 
-    return serial.Serial(**kwargs)
+    # exclusive: a second process opening the board would interleave its frames with ours.
+    return serial.Serial(exclusive=True, **kwargs)
 
 
 class SerialGripper:
@@ -214,17 +215,19 @@ class SerialGripper:
             raise DriverError("gripper: not connected (call connect() first)")
         if self.poll() is MotionStatus.RUNNING:
             raise DriverError("gripper: a motion is running; stop() it first")
-        seq = self._send(cmd, payload)
+        self._send(cmd, payload, motion=True)
         with self._lock:
-            self._motion = _Motion(seq=seq, cmd=cmd)
-            if self._unplugged is not None:
+            if self._unplugged is not None and self._motion is not None:
                 self._motion.failed = f"unplugged: {self._unplugged}"
 
-    def _send(self, cmd: gp.Cmd, payload: bytes = b"") -> int:
+    def _send(self, cmd: gp.Cmd, payload: bytes = b"", motion: bool = False) -> int:
         with self._lock:
             seq = self._next_seq()
             frame = gp.encode_frame(seq, cmd, payload)
             self._pending[seq] = _Pending(seq, cmd, frame, self._now(), 1)
+            if motion:
+                # Registered before the write: the ACK may come back before write() returns.
+                self._motion = _Motion(seq=seq, cmd=cmd)
         self._write(frame)
         return seq
 
