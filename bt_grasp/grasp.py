@@ -108,7 +108,22 @@ class GraspPlan:
 # --------------------------------------------------------------------------- geometry
 def search_rotations_deg(cfg: GraspConfig) -> np.ndarray:
     """The thesis's rotations: 0 to 180 degrees in ``rotations`` steps, 180 left out."""
-    return np.linspace(0.0, 180.0, cfg.rotations + 1)[:-1]
+    return _rotations(cfg.rotations)[0].copy()
+
+
+@functools.lru_cache(maxsize=16)
+def _rotations(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(angles in degrees, cos, sin) of the n search rotations, computed once per n.
+
+    cos and sin come from ``math`` on each angle, as in the literal loop, so both implementations
+    rotate with the very same numbers.
+    """
+    rot = np.linspace(0.0, 180.0, n + 1)[:-1]
+    ct = np.array([math.cos(a * DEG_TO_RAD) for a in rot])
+    st = np.array([math.sin(a * DEG_TO_RAD) for a in rot])
+    for arr in (rot, ct, st):
+        arr.flags.writeable = False
+    return rot, ct, st
 
 
 def _as_points(contour: np.ndarray, what: str) -> np.ndarray:
@@ -294,9 +309,8 @@ def search_pairs(obj: DetectedObject, cfg: GraspConfig) -> PairTable:
     double = obj.kind == "double" and n_contours > 1
     centre, rmax = contour_centre(obj.outer_px)
     cu, cv = centre
-    rot = search_rotations_deg(cfg)
-    ct = np.array([math.cos(a * DEG_TO_RAD) for a in rot])[:, None]
-    st = np.array([math.sin(a * DEG_TO_RAD) for a in rot])[:, None]
+    rot, ct, st = _rotations(cfg.rotations)
+    ct, st = ct[:, None], st[:, None]
     du, dv = points[:, 0] - cu, points[:, 1] - cv
     # Same operation order as the literal loop, so both bin every point into the same row.
     qu = cu + ct * du - st * dv  # (R, M)

@@ -124,7 +124,8 @@ def run(args: argparse.Namespace) -> int:
     report = {
         "frames": args.frames, "objects_per_frame": args.objects, "repeats": args.repeats,
         "frame_shape": list(frames[0].shape),
-        "rows": {name: {**r, "speedup_vs_literal_9": lit["total_ms"] / r["total_ms"]}
+        "rows": {name: {**r, "speedup_vs_literal_9": lit["total_ms"] / r["total_ms"],
+                        "plan_speedup_vs_literal_9": lit["plan_ms"] / r["plan_ms"]}
                  for name, r in rows},
         "frames_where_best_is_the_thesis_best": agree,
         "targets": {
@@ -139,10 +140,13 @@ def run(args: argparse.Namespace) -> int:
     print(f"perception + planning of the leftmost object, {args.frames} frames "
           f"{frames[0].shape[1]} x {frames[0].shape[0]} mono8, {args.objects} objects each "
           f"(median over frames of the best of {args.repeats} runs)")
-    print(f"{'':28} {'detect ms':>10} {'plan ms':>9} {'total ms':>9} {'worst ms':>9} {'speed-up':>9}")
+    print(f"{'':28} {'detect ms':>10} {'plan ms':>9} {'total ms':>9} {'worst ms':>9} "
+          f"{'speed-up':>9} {'plan only':>10}")
     for name, r in rows:
         print(f"{name:28} {r['detect_ms']:10.2f} {r['plan_ms']:9.2f} {r['total_ms']:9.2f} "
-              f"{r['max_total_ms']:9.2f} {lit['total_ms'] / r['total_ms']:8.1f}x")
+              f"{r['max_total_ms']:9.2f} {lit['total_ms'] / r['total_ms']:8.1f}x "
+              f"{lit['plan_ms'] / r['plan_ms']:9.1f}x")
+    print("(the thesis reports 100-200 ms for its 9 rotations, planning only)")
     print(f"best grasp = the literal thesis best (feasible there too) in {agree} of "
           f"{args.frames} frames")
     for name, ok in report["targets"].items():
