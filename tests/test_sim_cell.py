@@ -393,3 +393,38 @@ def test_a_released_object_lands_in_the_bin(cell, ik):
     cell.clock.sleep(1.0)
     placed = cell.ground_truth()[0]
     assert placed.in_bin and not placed.held and not placed.on_belt and placed.area is None
+
+
+RATE_TRIALS = 40
+
+
+def within_binomial(k: int, n: int, p: float, sigmas: float = 4.0) -> bool:
+    return abs(k - n * p) <= sigmas * math.sqrt(n * p * (1 - p))
+
+
+def test_gripper_no_close_happens_at_the_set_rate():
+    c = faulty_cell(gripper_no_close=0.5)
+    stayed_open = 0
+    for _ in range(RATE_TRIALS):
+        c.gripper.close(c.cfg.gripper.close_force_n)
+        assert run_until_done(c.gripper.poll, c.clock) is MotionStatus.SUCCEEDED
+        stayed_open += c.gripper.state().width_m > c.cfg.gripper.max_opening_m / 2
+        c.gripper.open()
+        run_until_done(c.gripper.poll, c.clock)
+    assert stayed_open == c.faults.counts.fired["gripper_no_close"]
+    assert within_binomial(stayed_open, RATE_TRIALS, 0.5)
+    c.disconnect()
+
+
+def test_arm_reflex_happens_at_the_set_rate():
+    c = faulty_cell(arm_reflex=0.25)
+    failed = 0
+    for k in range(RATE_TRIALS):
+        q0 = c.arm.state().q_rad
+        c.arm.start(quintic(q0, q0 + (0.05 if k % 2 == 0 else -0.05), 0.3))
+        if run_until_done(c.arm.poll, c.clock) is MotionStatus.FAILED:
+            failed += 1
+            assert c.arm.recover()
+    assert failed == c.faults.counts.fired["arm_reflex"]
+    assert within_binomial(failed, RATE_TRIALS, 0.25)
+    c.disconnect()
