@@ -431,7 +431,11 @@ class TreeConfig:
     max_perception_attempts: int = 3
     # The release bin, robot base frame: where Place opens the gripper.
     place_position_m: tuple[float, float, float] = (0.35, -0.35, 0.25)
-    # An object given up on is ignored by later perception within this radius of where it was.
+    # The conveyor recovery advances the belt only when the target (x, base frame) stays at or
+    # below this afterwards: past it the arm's reach ends (thesis 5.3: area 1's IK failures),
+    # so moving a far object further would not help.
+    conveyor_max_target_x_m: float = 0.45
+    # An object given up on is ignored by later perception within this radius of its centre.
     skip_radius_m: float = 0.05
     # Re-perceive and pick again after the object is lost in lift or transport, this many times.
     max_lost_object_retries: int = 1
