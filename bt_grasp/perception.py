@@ -136,8 +136,19 @@ def _binarise(masked: np.ndarray, cfg: PerceptionConfig) -> np.ndarray:
 def preprocess(image: np.ndarray, cfg: PerceptionConfig) -> np.ndarray:
     """Steps 1-4: the full-frame binary occupancy image (uint8, 255 = object)."""
     binary, bu0, bv0 = _process_box(image, cfg)
-    out = np.zeros(image.shape, np.uint8)
-    out[bv0:bv0 + binary.shape[0], bu0:bu0 + binary.shape[1]] = binary
+    return _full_frame(binary, bu0, bv0, image.shape)
+
+
+def _full_frame(binary: np.ndarray, bu0: int, bv0: int, shape: tuple[int, int]) -> np.ndarray:
+    """The box's binary image placed in a black full frame.
+
+    Only the non-zero part of the box is copied: a fresh zero frame costs nothing until its
+    pages are written, so copying the box's black margins would be the slow part.
+    """
+    out = np.zeros(shape, np.uint8)
+    x, y, w, h = cv2.boundingRect(binary)  # of the non-zero pixels; (0, 0, 0, 0) if none
+    if w and h:
+        out[bv0 + y:bv0 + y + h, bu0 + x:bu0 + x + w] = binary[y:y + h, x:x + w]
     return out
 
 
@@ -192,7 +203,6 @@ def detect(image: np.ndarray, cfg: PerceptionConfig) -> PerceptionResult:
     contours, hierarchy = cv2.findContours(binary, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_NONE,
                                            offset=(bu0, bv0))
     objects = group_contours(list(contours), hierarchy, cfg)
-    occupancy = np.zeros(image.shape, np.uint8)
-    occupancy[bv0:bv0 + binary.shape[0], bu0:bu0 + binary.shape[1]] = binary
+    occupancy = _full_frame(binary, bu0, bv0, image.shape)
     target = objects[0].id if objects else None  # sorted by centroid u: leftmost first
     return PerceptionResult(objects=objects, target_id=target, occupancy=occupancy)
