@@ -100,7 +100,18 @@ def _arm_panda_py() -> Harness:
     lib = FakePandaPy(clock)
     arm = PandaPyArm(RealConfig(), module=lib)
     arm.connect()
-    return Harness(arm, clock.advance, lambda: lib.robots[0].inject_error(),
+
+    def advance(dt: float) -> None:
+        # The fake's time jumps while the driver streams from its own thread: wait (bounded)
+        # for the stream to catch up, so that a loaded machine cannot fake a tracking error.
+        clock.advance(dt)
+        ctrl = lib.robots[0]._ctrl
+        deadline = time.monotonic() + WAIT_S
+        while (ctrl is not None and arm._streamer is not None and arm._streamer.is_alive()
+               and ctrl.last_set_time_s < ctrl.get_time() and time.monotonic() < deadline):
+            time.sleep(0.0005)
+
+    return Harness(arm, advance, lambda: lib.robots[0].inject_error(),
                    goal_atol=RealConfig().goal_tolerance_rad, threaded=True,
                    cleanup=arm.disconnect)
 

@@ -75,11 +75,13 @@ class _FakeJointPosition:
         self.q_d: np.ndarray | None = None
         self.dq_d = np.zeros(7)
         self.n_set = 0  # how many setpoints arrived (tests: the stream is alive)
+        self.last_set_time_s = -1.0  # get_time() of the newest setpoint
 
     def set_control(self, position: Any, velocity: Any = None) -> None:
         self.q_d = _vec7(position, "set_control(position)")
         self.dq_d = np.zeros(7) if velocity is None else _vec7(velocity, "set_control(velocity)")
         self.n_set += 1
+        self.last_set_time_s = self.get_time()
 
     def get_time(self) -> float:
         return 0.0 if self._t0 is None else self._clock.now_s() - self._t0
