@@ -34,6 +34,7 @@ class CellMixin:
             self.bb.register_key(key=key, access=Access.READ)
         for key in self.WRITES + (keys.OUTCOME_CAUSE, keys.OUTCOME_REASON):
             self.bb.register_key(key=key, access=Access.WRITE)
+        self.bb.register_key(key=keys.OUTCOME_RESULT, access=Access.READ)
         self.cell: Cell | None = None
 
     # -- setup helpers
@@ -67,10 +68,16 @@ class CellMixin:
         return Status.RUNNING
 
     def fail(self, cause: str, reason: str) -> Status:
-        """FAILURE with the cause (a records.FAILURE_CAUSES entry) written for the fallbacks."""
+        """FAILURE with the cause (a records.FAILURE_CAUSES entry) written for the fallbacks.
+
+        Once the attempt is decided (``/outcome/result`` set, e.g. by the fault recovery's
+        Mark failure) its cause stays: a step of the recovery that fails afterwards does not
+        rewrite why the attempt failed.
+        """
         self.feedback_message = reason
-        self.set(keys.OUTCOME_CAUSE, cause)
-        self.set(keys.OUTCOME_REASON, f"{self.name}: {reason}")
+        if self.get(keys.OUTCOME_RESULT) is None:
+            self.set(keys.OUTCOME_CAUSE, cause)
+            self.set(keys.OUTCOME_REASON, f"{self.name}: {reason}")
         return Status.FAILURE
 
     def fail_quietly(self, reason: str) -> Status:

@@ -41,3 +41,23 @@ class AdvanceConveyor(CellBehaviour):
         if new_status == Status.INVALID and getattr(self, "started", False):
             self.cell.conveyor.stop()
         self.started = False
+
+
+class ConveyorHelps(CellBehaviour):
+    """Condition: the cell has a conveyor, and advancing it keeps the current target within
+    the reach (x + advance <= ``tree.conveyor_max_target_x_m``). With no target at all (nothing
+    seen) advancing brings new objects: SUCCESS too."""
+
+    READS = (keys.GRASP_CURRENT,)
+
+    def update(self) -> Status:
+        if self.cell.conveyor is None:
+            return self.fail_quietly("the cell has no conveyor")
+        grasp = self.get(keys.GRASP_CURRENT)
+        d, limit = self.cfg.tree.conveyor_advance_m, self.cfg.tree.conveyor_max_target_x_m
+        if grasp is None:
+            return self.ok("no target: advancing brings new objects")
+        if grasp.x_m + d > limit:
+            return self.fail_quietly(f"the target at x {grasp.x_m:.3f} m would move past "
+                                     f"{limit:.3f} m: advancing would not help")
+        return self.ok(f"the target moves to x {grasp.x_m + d:.3f} m")

@@ -174,6 +174,27 @@ class MoveToPose(_ArmMotion):
         return core_motion.plan_joint_motion(q, self.q_goal, self.cfg.motion)
 
 
+class RiseClear(_ArmMotion):
+    """A joint-space move to the pose above where the TCP is (the approach height, its yaw).
+
+    The fallback of the straight "clear" lift when that cannot be planned: after a collision
+    or a fault the arm may stop in a posture from which the straight line needs a posture
+    change. The IK uses the restarts; nothing happens when the TCP is already high enough.
+    """
+
+    def make(self) -> JointTrajectory | str | None:
+        q = self.q_now()
+        p, yaw = self.solver.fk(q)
+        k = self.cfg.kinematics
+        z_clear = k.belt_height_m + k.approach_height_m
+        if float(p[2]) >= z_clear - k.position_tolerance_m:
+            return None
+        r = self.solver.solve(float(p[0]), float(p[1]), z_clear, yaw, q)
+        if not r.ok:
+            return f"no configuration above ({p[0]:.3f}, {p[1]:.3f}) m: IK {r.reason}"
+        return core_motion.plan_joint_motion(q, r.q_rad, self.cfg.motion)
+
+
 VERTICAL_TARGETS = ("grasp", "back_off", "clear")
 
 

@@ -11,11 +11,13 @@ import math
 import time
 from typing import Any, Callable
 
+import numpy as np
 import py_trees
 from py_trees.common import Status
 
 from bt_grasp.behaviours import keys
 from bt_grasp.behaviours.base import CAUSE_OTHER, CAUSE_SLIP, CellBehaviour, CellMixin
+from bt_grasp.calibration import PixelCalibration
 from bt_grasp.config import CellConfig
 from bt_grasp.records import FAILURE_CAUSES, AttemptRecord
 
@@ -113,8 +115,12 @@ class MarkFailure(CellBehaviour):
 class SkipObject(MarkFailure):
     """Give up on this object and say so: it is marked failed and later perception ignores it."""
 
-    READS = MarkFailure.READS + (keys.GRASP_CURRENT, keys.PERCEPTION_SKIPPED)
+    READS = MarkFailure.READS + (keys.GRASP_CURRENT, keys.GRASP_CONFIRMED, keys.PERCEPTION_SKIPPED)
     WRITES = MarkFailure.WRITES + (keys.PERCEPTION_SKIPPED,)
+
+    def __init__(self, name: str, cfg: CellConfig) -> None:
+        super().__init__(name, cfg)
+        self.calibration = PixelCalibration.from_config(cfg.calibration)
 
     def update(self) -> Status:
         cause, reason = self.decide()
@@ -125,10 +131,19 @@ class SkipObject(MarkFailure):
         return self.ok(f"skipping the object at ({where[0]:.3f}, {where[1]:.3f}) m ({cause}): {reason}")
 
     def _where(self) -> tuple[float, float] | None:
+        """The centre (base frame) of the object the current grasp is on: the detected object
+        nearest to the grasp (a ring's grasp is on its wall, well off its centre)."""
         grasp = self.get(keys.GRASP_CURRENT)
-        if grasp is not None:
+        if grasp is None:
+            return None
+        scene = self.get(keys.GRASP_CONFIRMED)
+        if scene is None or not scene.perception.objects:
             return (float(grasp.x_m), float(grasp.y_m))
-        return None
+        centres = self.calibration.px_to_base(
+            np.array([o.centroid_px for o in scene.perception.objects], dtype=float))
+        d = np.hypot(centres[:, 0] - grasp.x_m, centres[:, 1] - grasp.y_m)
+        x, y = centres[int(np.argmin(d))]
+        return (float(x), float(y))
 
 
 class RetryOnLostObject(CellMixin, py_trees.decorators.Decorator):

@@ -51,3 +51,27 @@ def test_a_belt_fault_fails_and_preemption_stops_the_belt():
     assert tick(b) == Status.RUNNING
     b.stop(Status.INVALID)
     assert belt.call_names()[-1] == "stop"
+
+
+def _grasp_at(x_m):
+    import math
+
+    from bt_grasp.calibration import RobotGrasp
+    return RobotGrasp(x_m=x_m, y_m=0.45, yaw_rad=0.0, oz_rad=math.pi, width_m=0.04)
+
+
+def test_advancing_helps_only_while_the_target_stays_within_reach():
+    from bt_grasp.behaviours.conveyor import ConveyorHelps
+
+    b = ConveyorHelps("Advancing helps?", CFG)
+    b.setup(cell=mock_cell())
+    limit, d = CFG.tree.conveyor_max_target_x_m, CFG.tree.conveyor_advance_m
+    BB.storage[keys.GRASP_CURRENT] = _grasp_at(limit - d)
+    assert tick(b) == Status.SUCCESS
+    BB.storage[keys.GRASP_CURRENT] = _grasp_at(limit - d + 0.01)
+    assert tick(b) == Status.FAILURE and "advancing would not help" in b.feedback_message
+    BB.storage[keys.GRASP_CURRENT] = None
+    assert tick(b) == Status.SUCCESS and b.feedback_message == "no target: advancing brings new objects"
+    m = mock_cell()
+    b.setup(cell=Cell(camera=m.camera, arm=m.arm, gripper=m.gripper, clock=m.clock, conveyor=None))
+    assert tick(b) == Status.FAILURE

@@ -139,3 +139,26 @@ def test_retry_on_lost_object_retries_slips_only():
     setup_tree(retry2, cell=mock_cell())
     BB.storage[keys.OUTCOME_CAUSE] = "gripper"
     assert tick(retry2) == Status.FAILURE and retry2.feedback_message == "not retried: gripper"
+
+
+def test_skip_remembers_the_centre_of_a_ring_not_the_grasp_on_its_wall(cell):
+    import numpy as np
+
+    from bt_grasp.behaviours.testing import belt_frame
+    from bt_grasp.calibration import PixelCalibration
+    from bt_grasp.scene import plan_scene
+    import cv2
+
+    img = belt_frame(CFG, [])
+    cv2.circle(img, (1000, 1010), 45, 200, -1)
+    cv2.circle(img, (1000, 1010), 25, 0, -1)  # an O-shape
+    scene = plan_scene(img, CFG)
+    assert scene.perception.objects[0].kind == "double"
+    started(cell)
+    BB.storage[keys.GRASP_CONFIRMED] = scene
+    BB.storage[keys.GRASP_CURRENT] = scene.robot
+    run(SkipObject("Skip", CFG), cell)
+    (x, y), = BB.storage[keys.PERCEPTION_SKIPPED]
+    cx, cy = PixelCalibration.from_config(CFG.calibration).px_to_base(np.array([1000.0, 1010.0]))
+    assert abs(x - cx) < 2e-3 and abs(y - cy) < 2e-3
+    assert np.hypot(scene.robot.x_m - cx, scene.robot.y_m - cy) > 0.03  # the grasp is on the wall

@@ -16,7 +16,7 @@ Shape (recoveries are the later children of Selectors, in the order they are tri
                                             (yaw and yaw + pi from the current configuration)
                   Other IK seeds            (IK failed) -> Plan approach with random restarts
                   Next-best grasp           Retry over the candidates -> gate -> plan
-                  Advance conveyor          advance, re-perceive, gate, plan
+                  Advance conveyor          (if it helps) advance, re-perceive, gate, plan
                 Approach, Descend
                 Grip                        Selector (memory)
                   Close and check
@@ -25,7 +25,8 @@ Shape (recoveries are the later children of Selectors, in the order they are tri
                 Lift (contact re-checked), Place (contact watched, open at the bin)
                 Mark success
             Skip object                     safe?, open, retreat, say why (the last failure's cause)
-        Arm fault recovery                  stop, recover, open, retreat, clear the latch
+        Arm fault recovery                  (fault latched) Retry: stop, recover, open, retreat,
+                                            clear the latch; an external stop halts it
       Record outcome
 
 A failed pick is never a success: only Mark success, after Lift and Place, decides "success".
@@ -40,10 +41,11 @@ from py_trees.composites import Selector, Sequence
 
 from bt_grasp.behaviours import keys
 from bt_grasp.behaviours.base import CAUSE_GRIPPER, CAUSE_IK, CAUSE_OTHER
-from bt_grasp.behaviours.conveyor import AdvanceConveyor
+from bt_grasp.behaviours.conveyor import AdvanceConveyor, ConveyorHelps
 from bt_grasp.behaviours.gate import StabilityGate
 from bt_grasp.behaviours.gripper import CloseGripper, OpenGripper, TactileCheck
-from bt_grasp.behaviours.motion import Lift, Move, MoveToPose, MoveVertical, Place, PlanApproach
+from bt_grasp.behaviours.motion import (Lift, Move, MoveToPose, MoveVertical, Place, PlanApproach,
+                                        RiseClear)
 from bt_grasp.behaviours.outcome import (CauseIs, GiveUp, MarkFailure, MarkSuccess, RecordOutcome,
                                          RetryOnLostObject, SkipObject, StartAttempt)
 from bt_grasp.behaviours.perception import ConsistencyCheck, NextBestGrasp, Perceive
@@ -72,9 +74,13 @@ def _confirm(name: str, cfg: CellConfig, method: str) -> ConsistencyCheck:
 
 
 def _retreat(name: str, cfg: CellConfig) -> Sequence:
-    """Up to the approach height if below it, then the ready pose: the safe pose."""
+    """Up to the approach height if below it (straight up, or else in joint space), then the
+    ready pose: the safe pose."""
     return Sequence(name, memory=True, children=[
-        _timed(MoveVertical("Lift clear", cfg, "clear"), cfg),
+        Selector("Clear the belt", memory=True, children=[
+            _timed(MoveVertical("Lift clear", cfg, "clear"), cfg),
+            _timed(RiseClear("Rise clear (joint space)", cfg), cfg),
+        ]),
         _timed(MoveToPose("Ready pose", cfg), cfg),
     ])
 
@@ -99,6 +105,7 @@ def acquire_grasp(cfg: CellConfig, method: str) -> Selector:
             PlanApproach("Plan approach", cfg, recovery=True),
         ]), num_failures=tries)
     conveyor = Sequence("Advance conveyor and re-perceive", memory=True, children=[
+        ConveyorHelps("Advancing helps?", cfg),
         _timed(AdvanceConveyor("Advance conveyor", cfg), cfg),
         _confirm("Confirm grasp", cfg, method),
         StabilityGate("Stability gate", cfg),
@@ -147,15 +154,22 @@ def pick_object(cfg: CellConfig, method: str) -> Sequence:
 
 
 def arm_fault_recovery(cfg: CellConfig) -> Sequence:
-    return Sequence("Arm fault recovery", memory=True, children=[
-        NotStopped("Not stopped?", cfg),
-        FaultLatched("Fault latched?", cfg),
-        MarkFailure("Mark failure (fault)", cfg, cause=CAUSE_OTHER),
+    """Stop, recover, open, retreat to the safe pose, clear the latch; again if a new fault
+    strikes during the recovery itself (up to ``tree.max_recover_attempts`` times). An
+    external stop, checked every tick, halts the recovery too."""
+    n = cfg.tree.max_recover_attempts
+    steps = Sequence("Stop, recover, retreat", memory=True, children=[
         StopArm("Stop arm", cfg),
         RecoverArm("Recover arm", cfg),
         _open("Open gripper", cfg),
         _retreat("Retreat to the safe pose", cfg),
         ClearFault("Clear fault", cfg),
+    ])
+    guarded = Sequence("Unless stopped", memory=False, children=[NotStopped("Not stopped?", cfg), steps])
+    return Sequence("Arm fault recovery", memory=True, children=[
+        FaultLatched("Fault latched?", cfg),
+        MarkFailure("Mark failure (fault)", cfg, cause=CAUSE_OTHER),
+        py_trees.decorators.Retry(f"Recover (<= {n})", guarded, num_failures=n),
     ])
 
 

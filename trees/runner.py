@@ -90,8 +90,10 @@ def _in_bin(sim: Any) -> int:
     return sum(1 for o in sim.ground_truth() if o.in_bin)
 
 
-def _on_belt(sim: Any) -> int:
-    return sum(1 for o in sim.ground_truth() if o.on_belt)
+def _on_belt(sim: Any, skipped: Any = (), radius_m: float = 0.0) -> int:
+    """Objects on the belt, leaving out those near a skipped position."""
+    return sum(1 for o in sim.ground_truth() if o.on_belt
+               and all(math.hypot(o.x_m - x, o.y_m - y) > radius_m for x, y in skipped))
 
 
 def run_session(cell: Cell, cfg: CellConfig, *, picks: int, method: str = "novel", model: Any = None,
@@ -146,9 +148,14 @@ def run_session(cell: Cell, cfg: CellConfig, *, picks: int, method: str = "novel
 
     try:
         for attempt in range(1, picks + 1):
-            if sim is not None and _on_belt(sim) == 0:
-                state.stopped = "the belt is empty"
-                break
+            if sim is not None:
+                skipped = py_trees.blackboard.Blackboard.storage.get(keys.PERCEPTION_SKIPPED, ())
+                if _on_belt(sim) == 0:
+                    state.stopped = "the belt is empty"
+                    break
+                if _on_belt(sim, skipped, cfg.tree.skip_radius_m) == 0:
+                    state.stopped = "every object left on the belt was skipped"
+                    break
             in_bin_before = _in_bin(sim) if sim is not None else 0
             if namer is not None:
                 namer.start_attempt()
@@ -158,7 +165,7 @@ def run_session(cell: Cell, cfg: CellConfig, *, picks: int, method: str = "novel
             if status == Status.FAILURE:
                 # The tree could not recover by itself (or an external stop): record the
                 # attempt as a failure and stop the session.
-                rec = _fallback_record(bb, cell, method)
+                rec = _fallback_record(cell, method, namer)
                 record(rec)
                 state.cycles.append(cycle)
                 state.stopped = f"attempt {attempt}: {bb.get(keys.OUTCOME_REASON) or 'tree failed'}"
@@ -206,7 +213,7 @@ def _run_attempt(tree: py_trees.trees.BehaviourTree, cell: Cell, cfg: CellConfig
         cell.clock.sleep(period)
 
 
-def _fallback_record(bb: Any, cell: Cell, method: str) -> AttemptRecord:
+def _fallback_record(cell: Cell, method: str, namer: Any) -> AttemptRecord:
     from bt_grasp.behaviours.outcome import build_record
 
     class _Reader:  # build_record reads through .get/.name/.cell
@@ -214,6 +221,7 @@ def _fallback_record(bb: Any, cell: Cell, method: str) -> AttemptRecord:
 
         def __init__(self) -> None:
             self.cell = cell
+            self.describe_object = namer
 
         def get(self, key: str, default: Any = None) -> Any:
             storage = py_trees.blackboard.Blackboard.storage

@@ -4,8 +4,9 @@
 [--faults NAME=P,...] [--render live|none] [--log TICKS.jsonl] [--record OUTCOMES.csv]
 [--summary SUMMARY.json] [--model MODEL] [--method novel|baseline]``
 
-With no arguments: the simulated cell, a mixed set of objects on the belt, one pick each,
-a line per pick on stderr and the summary on stdout. ``--summary`` writes exactly
+With no arguments: the simulated cell, a mixed set of objects on the belt, picked until the
+belt is empty (at most two attempts per object), a line per pick on stderr and the summary on
+stdout. ``--summary`` writes exactly
 ``{"picks", "succeeded", "failures": {cause: count}, "cycle_s_median", "false_successes"}``
 (cycle times in the cell's clock: simulated seconds on the sim; ``false_successes`` is the
 number of picks the tree called done whose object is not in the bin, by the simulation's
@@ -30,6 +31,7 @@ CELLS = ("sim", "real")
 # well (area 1, at the far end, is where the thesis's IK failures are; ask for it by name).
 DEFAULT_OBJECTS = (("sponge", 4), ("tennis_ball", 3), ("banana", 2), ("wood_block", 4))
 EXIT_INTERRUPTED = 130
+PICKS_PER_OBJECT = 2
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -41,7 +43,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="sim: comma-separated objects, each NAME or NAME:AREA (area 1-4, 1 at the "
                         "belt's far end); default: " + ",".join(f"{n}:{a}" for n, a in DEFAULT_OBJECTS))
     p.add_argument("--picks", metavar="N", type=int, default=None,
-                   help="attempts to make (default: one per object; the sim run ends when the belt is empty)")
+                   help="attempts to make (default: two per object; the sim run ends when the belt is empty "
+                        "or only skipped objects are left)")
     p.add_argument("--seed", metavar="S", type=int, default=0, help="seed for placement and faults")
     p.add_argument("--faults", metavar="NAME=P,...", default="",
                    help="sim: inject faults with these probabilities (gripper_no_close, "
@@ -147,7 +150,9 @@ def run(args: argparse.Namespace) -> int:
     if args.cell == "real" and (args.objects or args.faults):
         raise InputError("--objects and --faults are for the simulated cell")
     spawn = parse_objects(args.objects, len(cfg.sim.area_x_ranges_m)) if args.cell == "sim" else None
-    picks = args.picks if args.picks is not None else (len(spawn) if spawn else 1)
+    # Default: room for one retry per object (a failed attempt leaves it on the belt); the sim
+    # run ends as soon as the belt is empty or only skipped objects are left.
+    picks = args.picks if args.picks is not None else (PICKS_PER_OBJECT * len(spawn) if spawn else 1)
     model = load_model(args.model if args.model is not None else cfg.stability.model_path)
     writer = RecordWriter(args.record) if args.record else None
     log = _open_out(args.log, "--log") if args.log else None

@@ -1,0 +1,36 @@
+#!/usr/bin/env bash
+# Rerun issue 6's reproduction into docs/results/ (about 25 minutes on 2 cores).
+# Every run is seeded; rerunning gives the same summary.json and report.md (only the records'
+# Unix time stamps differ). JOBS=N sets the worker processes (results do not depend on it).
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+export MUJOCO_GL="${MUJOCO_GL:-osmesa}"
+R=docs/results
+J="--jobs ${JOBS:-2}"
+WB="--config $R/whole_belt.toml"
+# Only this script's own outputs are removed (records files are never overwritten otherwise).
+rm -rf "$R/simple" "$R/complex" "$R/simple_gripper_faults" "$R/stability_data" "$R/stability" \
+       "$R/gate_off" "$R/gate_on"
+
+# 1. The comparative experiment (thesis 5.3): 5 simple objects x 4 areas x 5 trials, both methods.
+bt-grasp experiment --method both --objects simple --trials-per-area 5 --seed 0 --no-gate $J --out $R/simple
+# 2. The complex set, both methods.
+bt-grasp experiment --method both --objects complex --trials-per-area 5 --seed 0 --no-gate $J --out $R/complex
+# 3. The thesis's remaining failure mode injected: the gripper does not close 10% of the time.
+bt-grasp experiment --method both --objects simple --trials-per-area 5 --seed 0 --no-gate $J \
+    --faults gripper_no_close=0.1 --out $R/simple_gripper_faults
+# 4. Stability data: every object over the whole belt (past the reach), gripper faults on.
+bt-grasp experiment $WB --method both --objects all --trials-per-area 3 --seed 0 --no-gate $J \
+    --faults gripper_no_close=0.1 --out $R/stability_data
+# 5. The stability model trained on the cell's own records (runs 1-4), thesis grid and split.
+mkdir -p $R/stability
+bt-grasp train $R/simple/records.csv $R/complex/records.csv $R/simple_gripper_faults/records.csv \
+    $R/stability_data/records.csv --seed 0 --out $R/stability/model.btgs | tee $R/stability/train.txt
+# 6. The gate's effect on fresh trials (seed 1): what it would refuse of ungated attempts,
+#    then the same trials gated.
+bt-grasp experiment $WB --method novel --objects all --trials-per-area 3 --seed 1 --no-gate $J \
+    --faults gripper_no_close=0.1 --evaluate-gate $R/stability/model.btgs --out $R/gate_off
+bt-grasp experiment $WB --method novel --objects all --trials-per-area 3 --seed 1 $J \
+    --faults gripper_no_close=0.1 --model $R/stability/model.btgs --out $R/gate_on
+# 7. The index page.
+python "$R/make_index.py"
