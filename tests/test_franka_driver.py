@@ -4,6 +4,7 @@ The fakes (drivers/real/fake_franka.py) are injected as the backend module; time
 ManualClock the test moves. Waits on the panda-py streaming thread are bounded loops on a
 condition (WAIT_S); the one short sleep only gives a stray stream the chance to show.
 """
+import dataclasses
 import importlib.util
 import time
 
@@ -294,3 +295,25 @@ def test_real_arm_reports_its_state():
         assert s.q_rad.shape == (7,) and s.fault is None
     finally:
         arm.disconnect()
+
+
+def test_the_real_cell_doc_config_loads_and_builds_the_cell(tmp_path, clock):
+    """docs/real_cell.md's [real] example is a valid config (keys and values)."""
+    from pathlib import Path
+
+    from bt_grasp.config import load_config
+    from bt_grasp.drivers.real.camera import HarvestersCamera
+    from bt_grasp.drivers.real.cell import real_cell
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "real_cell.md").read_text()
+    toml = doc.split("```toml\n", 1)[1].split("```", 1)[0]
+    path = tmp_path / "real.toml"
+    path.write_text(toml)
+    cfg = load_config(path)
+    assert cfg.real.camera_kind == "genicam" and cfg.real.franka_backend == "panda_py"
+    defaults = dataclasses.asdict(RealConfig())
+    for key, value in dataclasses.asdict(cfg.real).items():
+        if not key.startswith("camera_"):
+            assert value == defaults[key], key  # the doc says these are the defaults
+    cell = real_cell(cfg, franka_module=FakePandaPy(clock))
+    assert isinstance(cell.camera, HarvestersCamera) and isinstance(cell.arm, PandaPyArm)
