@@ -43,7 +43,8 @@ def test_a_short_sim_run_picks_places_and_writes_its_files(tmp_path, capsys):
     assert list(rows[0]) == list(RECORD_FIELDS)
     assert log.read_text().count("\n") > 100
     captured = capsys.readouterr()
-    assert "pick 1/2: sponge: success in " in captured.err and "pick 2/2: tennis_ball: success" in captured.err
+    assert "pick 1/4: sponge: success in " in captured.err and "pick 2/4: tennis_ball: success" in captured.err
+    assert "stopped: the belt is empty" in captured.out
     assert "picks 2, succeeded 2 (100%)" in captured.out and "false successes: 0" in captured.out
 
 
