@@ -2,12 +2,14 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 
 import cv2
 import numpy as np
 import pytest
 
+from bt_grasp.bench.__main__ import main as bench_main
 from bt_grasp.config import CellConfig, GraspConfig
 from bt_grasp.errors import PlanningError
 from bt_grasp.grasp import (contact_cosines, is_distinct, outward_normals, pad_start_px,
@@ -421,3 +423,15 @@ def test_bad_occupancy_and_bad_contours_are_refused():
     broken = dataclasses.replace(obj, outer_px=np.zeros((2, 2), np.int32))
     with pytest.raises(PlanningError, match="contour"):
         plan_grasp(broken, result.occupancy, GCFG)
+
+
+def test_the_plan_benchmark_runs_and_reports_every_row(capsys):
+    assert bench_main(["plan", "--frames", "1", "--objects", "2", "--repeats", "1", "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert set(report["rows"]) == {"literal loops, 9 rotations", "novel, 9 rotations",
+                                   "novel, 180 rotations"}
+    for row in report["rows"].values():
+        assert row["total_ms"] == pytest.approx(row["detect_ms"] + row["plan_ms"])
+    assert report["frame_shape"] == [1216, 1936]
+    assert set(report["targets"]) == {"speedup_9_ge_20x", "rot180_faster_than_literal_9",
+                                      "frame_under_10_ms"}
