@@ -422,9 +422,13 @@ def pads_free(contacts: np.ndarray, outward: np.ndarray, start_px: np.ndarray,
     iu = np.floor(contacts[:, 0:1] + ou * depth - ov * aa + 0.5)
     iv = np.floor(contacts[:, 1:2] + ov * depth + ou * aa + 0.5)
     h, w = occupancy.shape
+    occ = occupancy.reshape(-1)
+    if iu.min() >= 0 and iv.min() >= 0 and iu.max() < w and iv.max() < h:
+        # The usual case, all boxes within the frame: one gather, no masks.
+        return ~(occ[(iv * w + iu).astype(np.intp)] != 0).any(axis=1)
     inside = (iu >= 0) & (iu < w) & (iv >= 0) & (iv < h)
     flat = (np.clip(iv, 0, h - 1) * w + np.clip(iu, 0, w - 1)).astype(np.intp)
-    hit = occupancy.reshape(-1)[flat] != 0
+    hit = occ[flat] != 0
     hit &= inside
     return ~hit.any(axis=1)
 
@@ -476,10 +480,13 @@ def is_distinct(a: Grasp, b: Grasp, cfg: GraspConfig) -> bool:
 def _distinct(mid: np.ndarray, angle: np.ndarray | float, other_mid: np.ndarray,
               other_angle: np.ndarray, cfg: GraspConfig) -> np.ndarray:
     """Pairwise "is a different grasp" of (mid, angle) against each of the others."""
-    dmid = np.sqrt(((np.asarray(mid)[..., None, :] - other_mid) ** 2).sum(axis=-1))
+    mid = np.asarray(mid, dtype=np.float64)
+    du = mid[..., 0, None] - other_mid[:, 0]
+    dv = mid[..., 1, None] - other_mid[:, 1]
+    far = du * du + dv * dv > cfg.distinct_center_px * cfg.distinct_center_px
     dang = np.abs(np.asarray(angle)[..., None] - other_angle) % math.pi
-    dang = np.minimum(dang, math.pi - dang)
-    return (dmid > cfg.distinct_center_px) | (dang > cfg.distinct_angle_deg * DEG_TO_RAD)
+    turned = np.minimum(dang, math.pi - dang) > cfg.distinct_angle_deg * DEG_TO_RAD
+    return far | turned
 
 
 def _check_occupancy(occupancy: np.ndarray) -> None:
