@@ -445,6 +445,9 @@ class TreeConfig:
     replan_tolerance_rad: float = 5e-4
     # The arm counts as at a pose (the ready pose) within this, per joint.
     at_pose_tolerance_rad: float = 0.01
+    # Simulated cell: how long (cell time) a released object may take to fall into the bin
+    # before the ground truth judges a success false.
+    judge_settle_s: float = 1.5
 
     def __post_init__(self) -> None:
         _require(self.tick_period_s > 0, "tick_period_s", "must be > 0")
@@ -456,6 +459,7 @@ class TreeConfig:
         _require(self.max_recover_attempts >= 1, "max_recover_attempts", "must be >= 1")
         _require(self.replan_tolerance_rad > 0, "replan_tolerance_rad", "must be > 0")
         _require(self.at_pose_tolerance_rad > 0, "at_pose_tolerance_rad", "must be > 0")
+        _require(self.judge_settle_s >= 0, "judge_settle_s", "must be >= 0")
 
 
 # --------------------------------------------------------------------------- real cell
