@@ -431,6 +431,9 @@ class TreeConfig:
     max_perception_attempts: int = 3
     # The release bin, robot base frame: where Place opens the gripper.
     place_position_m: tuple[float, float, float] = (0.35, -0.35, 0.25)
+    # Successive releases go to the centre, then the four points this far off it along x and
+    # y (then again), so the objects spread over the bin instead of piling up above its walls.
+    place_spread_m: float = 0.07
     # The conveyor recovery advances the belt only when the target (x, base frame) stays at or
     # below this afterwards: past it the arm's reach ends (thesis 5.3: area 1's IK failures),
     # so moving a far object further would not help.
@@ -455,6 +458,7 @@ class TreeConfig:
         _require(self.max_perception_attempts >= 1, "max_perception_attempts", "must be >= 1")
         _require(len(self.place_position_m) == 3, "place_position_m", "must be [x, y, z]")
         _require(self.skip_radius_m > 0, "skip_radius_m", "must be > 0")
+        _require(self.place_spread_m >= 0, "place_spread_m", "must be >= 0")
         _require(self.max_lost_object_retries >= 0, "max_lost_object_retries", "must be >= 0")
         _require(self.max_recover_attempts >= 1, "max_recover_attempts", "must be >= 1")
         _require(self.replan_tolerance_rad > 0, "replan_tolerance_rad", "must be > 0")
