@@ -307,7 +307,7 @@ def search_pairs(obj: DetectedObject, cfg: GraspConfig) -> PairTable:
     """The thesis's search, all rotations at once (no Python loop over rotations or rows)."""
     points, label, theta, normals, n_contours = _stack_contours(obj, cfg)
     double = obj.kind == "double" and n_contours > 1
-    centre, rmax = contour_centre(obj.outer_px)
+    centre, rmax = contour_centre(points[:len(obj.outer_px)])
     cu, cv = centre
     rot, ct, st = _rotations(cfg.rotations)
     ct, st = ct[:, None], st[:, None]
@@ -331,15 +331,18 @@ def search_pairs(obj: DetectedObject, cfg: GraspConfig) -> PairTable:
         rows_total = int(np.count_nonzero(np.bincount(group, minlength=n_groups)))
     all_kept = bool(keep.all())
     rows_skipped = 0 if all_kept else int(np.count_nonzero(np.bincount(group[~keep])))
-    pidx = np.tile(np.arange(m), n_rot)
     qu = qu.ravel()
+    flat = None
     if not all_kept:
-        group, pidx, qu = group[keep], pidx[keep], qu[keep]
+        flat = np.flatnonzero(keep)  # (rotation, point) of the kept entries
+        group, qu = group[keep], qu[keep]
     # Order by (rotation, row), then rotated u: one stable sort of a combined key (the rotated
     # u span is less than `span`, so the key orders rows first; ties keep the point order).
-    span = float(qu.max() - qu.min()) + 1.0 if len(qu) else 1.0
-    order = np.argsort(group * span + (qu - (qu.min() if len(qu) else 0.0)), kind="stable")
-    g, pidx, qs = group[order], pidx[order], qu[order]
+    qu_lo = float(qu.min()) if len(qu) else 0.0
+    span = float(qu.max()) - qu_lo + 1.0 if len(qu) else 1.0
+    order = np.argsort(group * span + (qu - qu_lo), kind="stable")
+    g, qs = group[order], qu[order]
+    pidx = (order if flat is None else flat[order]) % m  # the point of each sorted entry
     a, b = _pairs_within_groups(g)
     # Two points of one row are less than 1 px apart in rotated v, so d >= min_width_px needs
     # a rotated-u gap above sqrt(min^2 - 1), and d <= max_width_px a gap of at most max: a
