@@ -22,6 +22,7 @@ GRASP_PROBABILITY = "/grasp/probability"  # the stability model's P(success) for
 # --------------------------------------------------------------------------- /motion
 MOTION_PICK = "/motion/pick"  # the PickPlan of the current grasp
 MOTION_IK_TRIES = "/motion/ik_tries"  # PlanApproach calls for the current grasp
+MOTION_RELEASES = "/motion/releases"  # objects released in the bin this session
 
 # --------------------------------------------------------------------------- /gripper
 GRIPPER_CONTACT = "/gripper/contact"  # both pads above the threshold at the last check
@@ -60,6 +61,7 @@ KEYS: tuple[KeyInfo, ...] = (
     KeyInfo(GRASP_PROBABILITY, "float", "the stability model's success probability for it"),
     KeyInfo(MOTION_PICK, "PickPlan or None", "approach / descend / lift trajectories of the current grasp"),
     KeyInfo(MOTION_IK_TRIES, "int", "pick plans tried in this attempt"),
+    KeyInfo(MOTION_RELEASES, "int", "releases in the bin so far (session-long): picks the next release point"),
     KeyInfo(GRIPPER_CONTACT, "bool", "both pads above contact_threshold_n at the last check"),
     KeyInfo(GRIPPER_PAD_FORCES, "tuple[float, float]", "the pads' total forces (N) at the last check"),
     KeyInfo(GRIPPER_CLOSE_ATTEMPTS, "int", "closes commanded in this attempt"),

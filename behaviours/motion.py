@@ -271,11 +271,27 @@ class Lift(MoveVertical):
         return self.ok(f"lifted, still holding: {text}")
 
 
-class Place(Lift):
-    """Carry the object to the bin (``tree.place_position_m``) watching contact, then open.
+# Release points in the bin, in units of tree.place_spread_m: the centre, then around it.
+RELEASE_PATTERN = ((0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (-1.0, 0.0), (0.0, -1.0))
 
+
+def release_point(cfg: CellConfig, releases: int) -> np.ndarray:
+    """Where the ``releases``-th release (0-based) opens the gripper, base frame."""
+    dx, dy = RELEASE_PATTERN[releases % len(RELEASE_PATTERN)]
+    s = cfg.tree.place_spread_m
+    return np.asarray(cfg.tree.place_position_m, dtype=float) + np.array([dx * s, dy * s, 0.0])
+
+
+class Place(Lift):
+    """Carry the object to the bin watching contact, then open.
+
+    The release point is ``tree.place_position_m``, moved by ``tree.place_spread_m`` from one
+    release to the next (:data:`RELEASE_PATTERN`) so that objects spread over the bin.
     SUCCESS only after contact held all the way to the bin and the fingers opened there.
     """
+
+    READS = (keys.MOTION_RELEASES,)
+    WRITES = Lift.WRITES + (keys.MOTION_RELEASES,)
 
     def __init__(self, name: str, cfg: CellConfig) -> None:
         MoveVertical.__init__(self, name, cfg, target="lift")
@@ -285,8 +301,8 @@ class Place(Lift):
         self.opening = False
         q = self.q_now()
         _, yaw = self.solver.fk(q)
-        mp = core_motion.plan_place(self.solver, q, np.asarray(self.cfg.tree.place_position_m), yaw,
-                                    self.cfg.motion)
+        target = release_point(self.cfg, self.get(keys.MOTION_RELEASES, 0))
+        mp = core_motion.plan_place(self.solver, q, target, yaw, self.cfg.motion)
         if not mp.ok:
             return f"no path to the bin: {mp.reason}"
         return mp.trajectory
@@ -305,6 +321,7 @@ class Place(Lift):
             return self.running("at the bin: opening")
         self.opening = False
         if status is MotionStatus.SUCCEEDED:
+            self.set(keys.MOTION_RELEASES, self.get(keys.MOTION_RELEASES, 0) + 1)
             return self.ok("released in the bin")
         return self.fail(CAUSE_OTHER, f"gripper did not open at the bin: "
                                       f"{self.cell.gripper.state().fault or status.value}")

@@ -80,3 +80,20 @@ def test_preempted_while_opening_holds_the_gripper(holding, solvers):
         holding.clock.sleep(CFG.tree.tick_period_s)
     b.stop(Status.INVALID)
     assert holding.gripper.call_names()[-1] == "stop"
+
+
+def test_successive_releases_spread_over_the_bin(holding, solvers):
+    from bt_grasp.behaviours.motion import RELEASE_PATTERN, release_point
+
+    points = [release_point(CFG, k) for k in range(len(RELEASE_PATTERN) + 1)]
+    np.testing.assert_allclose(points[0], CFG.tree.place_position_m)
+    np.testing.assert_allclose(points[-1], points[0])  # the pattern repeats
+    offsets = {tuple(np.round(p - points[0], 6)) for p in points[1:-1]}
+    s = CFG.tree.place_spread_m
+    assert offsets == {(s, 0.0, 0.0), (0.0, s, 0.0), (-s, 0.0, 0.0), (0.0, -s, 0.0)}
+    BB.storage[keys.MOTION_RELEASES] = 1
+    b = place(holding, solvers)
+    assert tick_until_done(b, holding.clock, max_ticks=5000)[0] == Status.SUCCESS
+    p, _ = solvers["solver"].fk(holding.arm.state().q_rad)
+    np.testing.assert_allclose(p, points[1], atol=POS_ATOL_M)
+    assert BB.storage[keys.MOTION_RELEASES] == 2

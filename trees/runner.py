@@ -69,7 +69,7 @@ def _sim_of(cell: Cell) -> Any:
 
 
 class _ObjectNamer:
-    """Names the object of a grasp (sim only): the nearest one on the belt when the attempt
+    """Names the object of a grasp (sim only): the nearest one outside the bin when the attempt
     began (by the end of a successful attempt it is in the bin), with its belt area."""
 
     def __init__(self, sim: Any) -> None:
@@ -77,7 +77,9 @@ class _ObjectNamer:
         self.snapshot: list[Any] = []
 
     def start_attempt(self) -> None:
-        self.snapshot = [o for o in self.sim.ground_truth() if o.on_belt]
+        # Everything not yet in the bin: an object knocked over (off the belt plane) can
+        # still be the one the tree picks.
+        self.snapshot = [o for o in self.sim.ground_truth() if not o.in_bin]
 
     def __call__(self, x_m: float, y_m: float) -> tuple[str, int | None]:
         if not self.snapshot:
@@ -88,6 +90,19 @@ class _ObjectNamer:
 
 def _in_bin(sim: Any) -> int:
     return sum(1 for o in sim.ground_truth() if o.in_bin)
+
+
+def _landed(sim: Any, cell: Cell, cfg: CellConfig, in_bin_before: int) -> bool:
+    """Whether one more object is in the bin, letting a released one fall for up to
+    ``tree.judge_settle_s`` of cell time (the release is above the bin)."""
+    waited = 0.0
+    period = cfg.tree.tick_period_s
+    while _in_bin(sim) <= in_bin_before:
+        if waited >= cfg.tree.judge_settle_s:
+            return False
+        cell.clock.sleep(period)
+        waited += period
+    return True
 
 
 def _on_belt(sim: Any, skipped: Any = (), radius_m: float = 0.0) -> int:
@@ -173,7 +188,7 @@ def run_session(cell: Cell, cfg: CellConfig, *, picks: int, method: str = "novel
                 break
             rec = state.records[-1]
             state.cycles.append(cycle)
-            if sim is not None and rec.succeeded and _in_bin(sim) <= in_bin_before:
+            if sim is not None and rec.succeeded and not _landed(sim, cell, cfg, in_bin_before):
                 state.false_successes += 1
             _report(progress, attempt, picks, rec, cycle, bb.get(keys.OUTCOME_REASON))
     except KeyboardInterrupt:
