@@ -13,9 +13,10 @@ Pipeline, every parameter in :class:`~bt_grasp.config.PerceptionConfig`:
    with two contours;
 7. the target is the object whose centre has the smallest u (leftmost on the belt).
 
-Only the ROI's bounding box, grown by the reach of the blur and the morphology, is processed:
-outside it the masked frame is black and stays black through every step, so the result is the
-same as on the full frame (``tests/test_perception.py`` checks it against
+Only the bounding box of the ROI's pixels above the threshold, grown by the reach of the blur
+and the morphology, is processed: outside it nothing can exceed the threshold after the blur
+and the masked frame stays black through every step, so the result is the same as on the full
+frame (``tests/test_perception.py`` checks it against
 :func:`bt_grasp.grasp_literal.literal_preprocess`, the full-frame thesis version).
 
 Objects with holes: one hole is the thesis's O-shape (``kind == "double"``). More than one hole
@@ -106,15 +107,29 @@ def processing_margin_px(cfg: PerceptionConfig) -> int:
 
 
 def _process_box(image: np.ndarray, cfg: PerceptionConfig) -> tuple[np.ndarray, int, int]:
-    """Binary image of the ROI's grown bounding box, and the box's origin (u, v)."""
+    """Binary image of the part of the frame that can hold objects, and its origin (u, v).
+
+    The Gaussian blur averages with non-negative weights that sum to one, so a pixel can come
+    out brighter than the threshold only if a pixel of its window already was. Nothing outside
+    the bounding box of the ROI's pixels above the threshold, grown by the steps' reach, can
+    become object: that box (at most the ROI's, grown) is all that is processed. Its borders
+    see only pixels at or below the threshold, in the frame as in the box, which stay black.
+    """
     check_image(image)
     h, w = image.shape
     u0, v0, u1, v1 = roi_box(image.shape, cfg)
-    m = processing_margin_px(cfg)
-    bu0, bv0, bu1, bv1 = max(u0 - m, 0), max(v0 - m, 0), min(u1 + m, w), min(v1 + m, h)
+    bright = (image[v0:v1, u0:u1] > cfg.threshold).view(np.uint8)
+    x, y, bw, bh = cv2.boundingRect(bright)
+    if bw == 0 or bh == 0:
+        return np.zeros((1, 1), np.uint8), u0, v0  # nothing can be an object
+    # The blur at the box's border reads up to its radius beyond, hence twice the radius.
+    m = max(processing_margin_px(cfg), 2 * (cfg.blur_kernel_px // 2) + 1)
+    bu0, bv0 = max(u0 + x - m, 0), max(v0 + y - m, 0)
+    bu1, bv1 = min(u0 + x + bw + m, w), min(v0 + y + bh + m, h)
     work = np.zeros((bv1 - bv0, bu1 - bu0), np.uint8)
     # Step 1: everything outside the ROI is black (the thesis's black rectangles).
-    work[v0 - bv0:v1 - bv0, u0 - bu0:u1 - bu0] = image[v0:v1, u0:u1]
+    iu0, iv0, iu1, iv1 = max(bu0, u0), max(bv0, v0), min(bu1, u1), min(bv1, v1)
+    work[iv0 - bv0:iv1 - bv0, iu0 - bu0:iu1 - bu0] = image[iv0:iv1, iu0:iu1]
     binary = _binarise(work, cfg)
     return binary, bu0, bv0
 

@@ -49,6 +49,26 @@ def test_roi_box_processing_equals_full_frame_when_the_roi_touches_the_frame_edg
     assert processing_margin_px(cfg) > cfg.blur_kernel_px // 2
 
 
+@pytest.mark.parametrize("changes", [
+    {}, {"blur_kernel_px": 7, "blur_sigma_px": 2.0}, {"blur_kernel_px": 1},
+    {"erode_iterations": 0, "dilate_iterations": 0}, {"erode_kernel_px": 5, "dilate_iterations": 3},
+    {"threshold": 80},
+])
+def test_processing_only_the_bright_part_of_the_belt_equals_the_full_frame(changes):
+    """The box around the pixels above the threshold, on a belt textured right up to it."""
+    cfg = dataclasses.replace(CFG, **changes)
+    rng = np.random.default_rng(7)
+    img = rng.integers(0, cfg.threshold + 1, (1216, 1936), dtype=np.uint8)  # all <= threshold
+    u0, v0, w, h = cfg.roi_px
+    draw_disc(img, (u0 + 300, v0 + 60), 30)
+    draw_box(img, (u0 + 330, v0 + 100), (60, 25), 40, value=cfg.threshold + 1)  # barely above
+    img[v0 + 150, u0 + 900] = 255  # a single bright pixel far away
+    np.testing.assert_array_equal(preprocess(img, cfg), literal_preprocess(img, cfg))
+    dark = rng.integers(0, cfg.threshold + 1, (1216, 1936), dtype=np.uint8)
+    np.testing.assert_array_equal(preprocess(dark, cfg), literal_preprocess(dark, cfg))
+    assert not preprocess(dark, cfg).any()
+
+
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_detect_finds_the_same_objects_as_the_full_frame_reference(seed):
     img = random_scene(seed, n_objects=4)
