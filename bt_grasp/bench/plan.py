@@ -8,7 +8,9 @@ objects, plan the leftmost one. Timed, in this process and on the same frames:
   masking and filtering, Python loops over rotations, rows, points and pairs), 9 rotations;
 * ``novel``: :func:`bt_grasp.perception.detect` + :func:`bt_grasp.grasp.plan_grasp` (ROI box,
   NumPy search over all rotations at once, plus the feasibility filter and top-k candidates,
-  which the literal version does not even do), at 9 and at 180 rotations.
+  which the literal version does not do), at 9 and at 180 rotations;
+* ``novel thesis search only``: detect + :func:`bt_grasp.grasp.search_pairs` and its best
+  pair, i.e. exactly the literal version's work, for a like-for-like ratio.
 
 Each figure is the median over frames of the best of ``--repeats`` runs of that frame.
 The issue's targets: 9 rotations >= 20x faster than the literal loops, 180 rotations faster
@@ -23,7 +25,7 @@ import time
 import numpy as np
 
 from bt_grasp.config import CellConfig
-from bt_grasp.grasp import plan_grasp
+from bt_grasp.grasp import plan_grasp, search_pairs, thesis_best_index
 from bt_grasp.grasp_literal import literal_best, literal_detect
 from bt_grasp.perception import detect
 from bt_grasp.testing_scenes import random_scene
@@ -58,6 +60,20 @@ def _novel(img: np.ndarray, cfg: CellConfig):
     plan = plan_grasp(target, result.occupancy, cfg.grasp) if target is not None else None
     t2 = time.perf_counter()
     return (t1 - t0) * 1e3, (t2 - t1) * 1e3, plan
+
+
+def _novel_thesis_only(img: np.ndarray, cfg: CellConfig):
+    """What the literal loops do, no more: the thesis's best pair, no feasibility, no top-k."""
+    t0 = time.perf_counter()
+    result = detect(img, cfg.perception)
+    t1 = time.perf_counter()
+    target = result.target()
+    best = None
+    if target is not None:
+        table = search_pairs(target, cfg.grasp)
+        best = thesis_best_index(table)
+    t2 = time.perf_counter()
+    return (t1 - t0) * 1e3, (t2 - t1) * 1e3, best
 
 
 def _literal(img: np.ndarray, cfg: CellConfig):
@@ -113,14 +129,15 @@ def run(args: argparse.Namespace) -> int:
         "literal loops, 9 rotations": (_literal, cfg9, literal_reps),
         "novel, 9 rotations": (_novel, cfg9, None),
         "novel, 180 rotations": (_novel, cfg180, None),
+        "novel thesis search only, 9": (_novel_thesis_only, cfg9, None),
     }, args.repeats)
-    (lit, lit_out), (n9, n9_out), (n180, _) = stats.values()
+    (lit, lit_out), (n9, n9_out), (n180, _), (thesis9, _) = stats.values()
     # The same thesis answer: where the novel best is feasible-and-thesis-best, they agree.
     agree = sum(1 for a, b in zip(n9_out, lit_out)
                 if a is not None and a.best is not None and b is not None
                 and (a.best.p1_px, a.best.p2_px) == (b.p1, b.p2))
     rows = [("literal loops, 9 rotations", lit), ("novel, 9 rotations", n9),
-            ("novel, 180 rotations", n180)]
+            ("novel, 180 rotations", n180), ("novel thesis search only, 9", thesis9)]
     report = {
         "frames": args.frames, "objects_per_frame": args.objects, "repeats": args.repeats,
         "frame_shape": list(frames[0].shape),
