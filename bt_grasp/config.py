@@ -440,6 +440,9 @@ class TreeConfig:
     conveyor_max_target_x_m: float = 0.45
     # An object given up on is ignored by later perception within this radius of its centre.
     skip_radius_m: float = 0.05
+    # An object on which this many attempts ended in a driver fault is skipped from then on
+    # (a collision the arm meets every time is not worth a third try).
+    max_faults_per_object: int = 2
     # Re-perceive and pick again after the object is lost in lift or transport, this many times.
     max_lost_object_retries: int = 1
     # arm.recover() calls before the fault recovery gives up.
@@ -460,6 +463,7 @@ class TreeConfig:
         _require(self.skip_radius_m > 0, "skip_radius_m", "must be > 0")
         _require(self.place_spread_m >= 0, "place_spread_m", "must be >= 0")
         _require(self.max_lost_object_retries >= 0, "max_lost_object_retries", "must be >= 0")
+        _require(self.max_faults_per_object >= 1, "max_faults_per_object", "must be >= 1")
         _require(self.max_recover_attempts >= 1, "max_recover_attempts", "must be >= 1")
         _require(self.replan_tolerance_rad > 0, "replan_tolerance_rad", "must be > 0")
         _require(self.at_pose_tolerance_rad > 0, "at_pose_tolerance_rad", "must be > 0")
