@@ -131,24 +131,26 @@ class TrialOutcome:
     attempts: int  # records in the trial (gate refusals included)
     gate_refusals: int
     duration_s: float = 0.0  # wall time of the trial (progress and the report only)
+    error: str = ""  # the session raised instead of ending the attempt (a software defect)
 
     @property
     def ik_error(self) -> bool:
         return self.cause == "ik"
 
 
-def judge_trial(trial: Trial, records: Sequence[AttemptRecord],
-                duration_s: float = 0.0) -> TrialOutcome:
-    """A trial's outcome from its attempt records (see the module docstring)."""
-    success = any(r.succeeded for r in records)
+def judge_trial(trial: Trial, records: Sequence[AttemptRecord], duration_s: float = 0.0,
+                error: str = "") -> TrialOutcome:
+    """A trial's outcome from its attempt records (see the module docstring). An errored
+    trial (``error``) is a failure with cause "other" whatever it recorded before."""
+    success = not error and any(r.succeeded for r in records)
     if success:
         cause = ""
-    elif records:
+    elif records and not error:
         cause = records[-1].failure_cause
     else:
         cause = "other"
     gate = sum(1 for r in records if r.failure_cause == "gate")
-    return TrialOutcome(trial, success, cause, len(records), gate, duration_s)
+    return TrialOutcome(trial, success, cause, len(records), gate, duration_s, error)
 
 
 # --------------------------------------------------------------------------- summary
@@ -172,6 +174,7 @@ class MethodSummary:
     failures: tuple[tuple[str, int, str], ...]  # (object, area, cause) of every failed trial
     attempts: int
     gate_refusals: int
+    errors: tuple[str, ...] = ()  # "trial N (object, area A): message" of every errored trial
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -183,6 +186,7 @@ class MethodSummary:
             "per_area_excluding_ik": {str(a): r for a, r in self.per_area_excluding_ik.items()},
             "failure_causes": dict(self.failure_causes),
             "attempts": self.attempts, "gate_refusals": self.gate_refusals,
+            "errors": list(self.errors),
         }
 
 
@@ -214,7 +218,9 @@ def summarise_method(outcomes: Sequence[TrialOutcome], method: str,
         per_area_excluding_ik=rates(lambda o: o.trial.area, areas, True),
         failure_causes={c: causes[c] for c in FAILURE_CAUSES if causes[c]},
         failures=tuple((o.trial.object, o.trial.area, o.cause) for o in mine if not o.success),
-        attempts=sum(o.attempts for o in mine), gate_refusals=sum(o.gate_refusals for o in mine))
+        attempts=sum(o.attempts for o in mine), gate_refusals=sum(o.gate_refusals for o in mine),
+        errors=tuple(f"trial {o.trial.index + 1} ({o.trial.object}, area {o.trial.area}): {o.error}"
+                     for o in mine if o.error))
 
 
 @dataclass(frozen=True)
@@ -384,6 +390,10 @@ def render_report(summary: dict[str, Any], failures: dict[str, Sequence[tuple[st
                   f" {s['attempts']} attempts, {s['gate_refusals']} refused by the gate.", ""]
         lines += _failure_lines(failures.get(m, ())) or ["- none"]
         lines.append("")
+        if s.get("errors"):
+            lines += [f"{len(s['errors'])} trial(s) ended with an error raised by the cell's"
+                      " software (counted above as cause other):", ""]
+            lines += [f"- {e}" for e in s["errors"]] + [""]
     checks = target_check(summary)
     if checks:
         lines += ["## Targets (issue 6)", ""]

@@ -258,3 +258,29 @@ def test_small_experiment_in_the_simulated_cell(tmp_path, monkeypatch):
         assert doc["methods"][m]["trials"] == 1
         assert doc["methods"][m]["overall"] == (1.0 if r.succeeded else 0.0)
         assert doc["methods"][m]["per_area"] == {"3": doc["methods"][m]["overall"]}
+
+
+def test_a_trial_whose_session_raises_is_kept_as_an_errored_failure(tmp_path):
+    from bt_grasp.errors import PlanningError
+
+    fake = FakeCell()
+
+    def flaky(trial):
+        if trial.index == 1:
+            raise PlanningError("straight segment breaks a limit")
+        return fake(trial)
+
+    args = _args(tmp_path, "--method", "novel", "--objects", "sponge", "--areas", "3",
+                 "--trials-per-area", "3")
+    assert exp_cli.run(args, run_trial=flaky) == 0
+    doc = json.loads((tmp_path / "out" / "summary.json").read_text())
+    s = doc["methods"]["novel"]
+    assert s["trials"] == 3 and s["failure_causes"].get("other") == 1
+    assert s["errors"] == ["trial 2 (sponge, area 3): PlanningError: straight segment breaks a limit"]
+    assert "PlanningError: straight segment breaks a limit" in (tmp_path / "out" / "report.md").read_text()
+
+    def buggy(trial):
+        raise KeyError("a wiring bug is not an outcome")
+
+    with pytest.raises(KeyError):
+        exp_cli.run(_args(tmp_path / "b", "--method", "novel", "--objects", "sponge"), run_trial=buggy)

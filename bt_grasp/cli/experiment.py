@@ -29,7 +29,7 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 
 from bt_grasp.config import CellConfig, load_config, parse_faults
-from bt_grasp.errors import InputError
+from bt_grasp.errors import BtGraspError, InputError
 from bt_grasp.experiment import (THESIS_RESULTS, RunSpec, Trial, TrialOutcome, gate_effect,
                                  judge_trial, parse_areas, parse_methods, parse_objects,
                                  plan_trials, render_report, summarise, summarise_method)
@@ -89,26 +89,35 @@ def run_trials(trials: Sequence[Trial], run_trial: TrialRunner, writer: RecordWr
     outcomes: list[TrialOutcome] = []
     wins: dict[str, list[int]] = {}
     width = len(str(len(trials)))
-    for t, records, duration in _results(trials, run_trial, jobs, make_runner):
+    for t, records, duration, error in _results(trials, run_trial, jobs, make_runner):
         for r in records:
             writer.append(r)
-        o = judge_trial(t, records, duration_s=duration)
+        o = judge_trial(t, records, duration_s=duration, error=error)
         outcomes.append(o)
         w = wins.setdefault(t.method, [0, 0])
         w[0] += o.success
         w[1] += 1
         if progress is not None:
             what = "success" if o.success else f"failure ({o.cause})"
+            if o.error:
+                what = f"ERROR ({o.error})"
             progress(f"[{t.index + 1:>{width}}/{len(trials)}] {t.method} {t.object} area {t.area}"
                      f" #{t.repeat + 1}: {what}, {o.attempts} attempt(s), {o.duration_s:.1f} s"
                      f" | {t.method} {w[0]}/{w[1]}")
     return outcomes
 
 
-def _timed(run_trial: TrialRunner, t: Trial) -> tuple[Trial, list[AttemptRecord], float]:
+def _timed(run_trial: TrialRunner, t: Trial) -> tuple[Trial, list[AttemptRecord], float, str]:
+    """Run one trial. A BtGraspError out of the session (a planner refusing its input: a
+    defect of the cell's software, not an outcome the tree decided) ends that trial only: it
+    is kept, with its message, as an errored trial (a failure with cause "other", listed in
+    summary.json and the report) instead of losing the rest of a long run."""
     start = time.monotonic()
-    records = list(run_trial(t))
-    return t, records, time.monotonic() - start
+    try:
+        records, error = list(run_trial(t)), ""
+    except BtGraspError as exc:
+        records, error = [], f"{type(exc).__name__}: {exc}"
+    return t, records, time.monotonic() - start, error
 
 
 _WORKER: dict[str, Any] = {}
@@ -122,7 +131,7 @@ def _worker_init(make_runner: Callable[[], Any]) -> None:
     atexit.register(runner.__exit__, None, None, None)
 
 
-def _worker_run(t: Trial) -> tuple[Trial, list[AttemptRecord], float]:
+def _worker_run(t: Trial) -> tuple[Trial, list[AttemptRecord], float, str]:
     return _timed(_WORKER["runner"], t)
 
 
