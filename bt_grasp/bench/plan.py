@@ -98,9 +98,7 @@ def _time_frames(frames, runners, repeats):
     for img in frames:
         fastest = {name: None for name in runners}
         for _ in range(repeats):
-            for name, (fn, cfg, reps) in runners.items():
-                if reps is not None and _ >= reps:
-                    continue
+            for name, (fn, cfg) in runners.items():
                 r = fn(img, cfg)
                 if fastest[name] is None or r[0] + r[1] < fastest[name][0] + fastest[name][1]:
                     fastest[name] = r
@@ -124,12 +122,13 @@ def run(args: argparse.Namespace) -> int:
     cfg180 = cfg.with_section("grasp", rotations=180)
     frames = [random_scene(seed, n_objects=args.objects) for seed in range(args.frames)]
     _novel(frames[0], cfg9)  # warm-up: first calls allocate and load OpenCV's kernels
-    literal_reps = max(1, min(args.repeats, 2))  # slow: two runs are enough to take the best
+    # Every runner gets as many runs: the best of fewer runs would be a worse draw of the
+    # machine's load and flatter the others.
     stats = _time_frames(frames, {
-        "literal loops, 9 rotations": (_literal, cfg9, literal_reps),
-        "novel, 9 rotations": (_novel, cfg9, None),
-        "novel, 180 rotations": (_novel, cfg180, None),
-        "novel thesis search only, 9": (_novel_thesis_only, cfg9, None),
+        "literal loops, 9 rotations": (_literal, cfg9),
+        "novel, 9 rotations": (_novel, cfg9),
+        "novel, 180 rotations": (_novel, cfg180),
+        "novel thesis search only, 9": (_novel_thesis_only, cfg9),
     }, args.repeats)
     (lit, lit_out), (n9, n9_out), (n180, _), (thesis9, _) = stats.values()
     # The same thesis answer: where the novel best is feasible-and-thesis-best, they agree.
