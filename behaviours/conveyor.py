@@ -11,11 +11,12 @@ from bt_grasp.drivers.protocols import MotionStatus
 class AdvanceConveyor(CellBehaviour):
     """Advance the belt by ``tree.conveyor_advance_m`` (FAILURE at once when the cell has none).
 
-    The skipped objects travel with the belt, so their remembered positions move too.
+    The skipped (and faulted) objects travel with the belt, so their remembered positions
+    move too.
     """
 
-    READS = (keys.PERCEPTION_SKIPPED,)
-    WRITES = (keys.PERCEPTION_SKIPPED,)
+    READS = (keys.PERCEPTION_SKIPPED, keys.PERCEPTION_FAULTED)
+    WRITES = (keys.PERCEPTION_SKIPPED, keys.PERCEPTION_FAULTED)
 
     def initialise(self) -> None:
         self.started = False
@@ -32,8 +33,8 @@ class AdvanceConveyor(CellBehaviour):
         self.started = False
         if status is MotionStatus.SUCCEEDED:
             d = self.cfg.tree.conveyor_advance_m
-            moved = tuple((x + d, y) for x, y in self.get(keys.PERCEPTION_SKIPPED, ()))
-            self.set(keys.PERCEPTION_SKIPPED, moved)
+            for key in (keys.PERCEPTION_SKIPPED, keys.PERCEPTION_FAULTED):
+                self.set(key, tuple((x + d, y) for x, y in self.get(key, ())))
             return self.ok(f"belt advanced {d:.2f} m")
         return self.fail(CAUSE_OTHER, f"conveyor {status.value}")
 

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 PERCEPTION_SCENE = "/perception/scene"  # the newest frame's ScenePlan
 PERCEPTION_FRAMES = "/perception/frames"  # frames processed in this attempt
 PERCEPTION_SKIPPED = "/perception/skipped_xy_m"  # objects skipped: their (x, y) in the base frame
+PERCEPTION_FAULTED = "/perception/faulted_xy_m"  # one (x, y) per attempt that ended in a fault
 
 # --------------------------------------------------------------------------- /grasp
 GRASP_CONFIRMED = "/grasp/confirmed"  # the ScenePlan whose best grasp came back N times
@@ -55,6 +56,8 @@ KEYS: tuple[KeyInfo, ...] = (
     KeyInfo(PERCEPTION_FRAMES, "int", "frames processed in this attempt"),
     KeyInfo(PERCEPTION_SKIPPED, "tuple[tuple[float, float], ...]",
             "base-frame (x, y) of objects given up on; perception ignores them (session-long)"),
+    KeyInfo(PERCEPTION_FAULTED, "tuple[tuple[float, float], ...]",
+            "base-frame (x, y) of the object of each attempt that ended in a driver fault (session-long)"),
     KeyInfo(GRASP_CONFIRMED, "ScenePlan", "the plan whose best grasp came back N times"),
     KeyInfo(GRASP_INDEX, "int", "index of the current candidate in confirmed.robot_candidates"),
     KeyInfo(GRASP_CURRENT, "RobotGrasp", "the grasp being tried, base frame"),

@@ -38,13 +38,14 @@ class StartAttempt(CellBehaviour):
     """Reset the per-attempt keys and note the start time (cell clock). Instant."""
 
     WRITES = tuple(PER_ATTEMPT_KEYS) + (keys.OUTCOME_STARTED, keys.PERCEPTION_SKIPPED,
-                                        keys.CELL_FAULT, keys.CELL_STOP)
+                                        keys.PERCEPTION_FAULTED, keys.CELL_FAULT, keys.CELL_STOP)
 
     def update(self) -> Status:
         for key, value in PER_ATTEMPT_KEYS.items():
             self.set(key, value)
         # Session-long keys: created once, kept across attempts.
-        for key, value in ((keys.PERCEPTION_SKIPPED, ()), (keys.CELL_FAULT, None), (keys.CELL_STOP, False)):
+        for key, value in ((keys.PERCEPTION_SKIPPED, ()), (keys.PERCEPTION_FAULTED, ()),
+                           (keys.CELL_FAULT, None), (keys.CELL_STOP, False)):
             if not self.bb.exists(key):
                 self.set(key, value)
         now = self.cell.clock.now_s()
@@ -131,19 +132,50 @@ class SkipObject(MarkFailure):
         return self.ok(f"skipping the object at ({where[0]:.3f}, {where[1]:.3f}) m ({cause}): {reason}")
 
     def _where(self) -> tuple[float, float] | None:
-        """The centre (base frame) of the object the current grasp is on: the detected object
-        nearest to the grasp (a ring's grasp is on its wall, well off its centre)."""
-        grasp = self.get(keys.GRASP_CURRENT)
-        if grasp is None:
-            return None
-        scene = self.get(keys.GRASP_CONFIRMED)
-        if scene is None or not scene.perception.objects:
-            return (float(grasp.x_m), float(grasp.y_m))
-        centres = self.calibration.px_to_base(
-            np.array([o.centroid_px for o in scene.perception.objects], dtype=float))
-        d = np.hypot(centres[:, 0] - grasp.x_m, centres[:, 1] - grasp.y_m)
-        x, y = centres[int(np.argmin(d))]
-        return (float(x), float(y))
+        return object_centre(self, self.calibration)
+
+
+def object_centre(node: CellBehaviour, calibration: PixelCalibration) -> tuple[float, float] | None:
+    """The centre (base frame) of the object the current grasp is on: the detected object
+    nearest to the grasp (a ring's grasp is on its wall, well off its centre)."""
+    grasp = node.get(keys.GRASP_CURRENT)
+    if grasp is None:
+        return None
+    scene = node.get(keys.GRASP_CONFIRMED)
+    if scene is None or not scene.perception.objects:
+        return (float(grasp.x_m), float(grasp.y_m))
+    centres = calibration.px_to_base(np.array([o.centroid_px for o in scene.perception.objects], dtype=float))
+    d = np.hypot(centres[:, 0] - grasp.x_m, centres[:, 1] - grasp.y_m)
+    x, y = centres[int(np.argmin(d))]
+    return (float(x), float(y))
+
+
+class NoteFault(CellBehaviour):
+    """Count a driver fault against the object being picked; skip it at ``tree.max_faults_per_object``.
+
+    A random reflex deserves another try; a collision the arm meets every time does not.
+    """
+
+    READS = (keys.GRASP_CURRENT, keys.GRASP_CONFIRMED, keys.PERCEPTION_FAULTED, keys.PERCEPTION_SKIPPED)
+    WRITES = (keys.PERCEPTION_FAULTED, keys.PERCEPTION_SKIPPED)
+
+    def __init__(self, name: str, cfg: CellConfig) -> None:
+        super().__init__(name, cfg)
+        self.calibration = PixelCalibration.from_config(cfg.calibration)
+
+    def update(self) -> Status:
+        where = object_centre(self, self.calibration)
+        if where is None:
+            return self.ok("no object being picked")
+        r = self.cfg.tree.skip_radius_m
+        faulted = tuple(self.get(keys.PERCEPTION_FAULTED, ())) + (where,)
+        self.set(keys.PERCEPTION_FAULTED, faulted)
+        n = sum(1 for x, y in faulted if math.hypot(x - where[0], y - where[1]) <= r)
+        limit = self.cfg.tree.max_faults_per_object
+        if n >= limit:
+            self.set(keys.PERCEPTION_SKIPPED, tuple(self.get(keys.PERCEPTION_SKIPPED, ())) + (where,))
+            return self.ok(f"fault {n} on the object at ({where[0]:.3f}, {where[1]:.3f}) m: skipping it")
+        return self.ok(f"fault {n}/{limit} on the object at ({where[0]:.3f}, {where[1]:.3f}) m")
 
 
 class RetryOnLostObject(CellMixin, py_trees.decorators.Decorator):
@@ -223,11 +255,12 @@ def build_record(node: CellBehaviour, method: str) -> AttemptRecord:
     if describe is not None and grasp is not None:
         name, area = describe(x, y)
     p = node.get(keys.GRASP_PROBABILITY, nan)
+    cause = "" if result == RESULT_SUCCESS else (node.get(keys.OUTCOME_CAUSE) or CAUSE_OTHER)
     return AttemptRecord(time=time.time(), cell=node.cell.name, object=name, area=area, method=method,
                          calc_x=x, calc_y=y, calc_oz=oz,
                          predicted_probability=nan if p is None else float(p),
                          outcome=result,
-                         failure_cause="" if result == RESULT_SUCCESS else (node.get(keys.OUTCOME_CAUSE) or CAUSE_OTHER))
+                         failure_cause=cause)
 
 
 class CauseIs(CellBehaviour):

@@ -162,3 +162,22 @@ def test_skip_remembers_the_centre_of_a_ring_not_the_grasp_on_its_wall(cell):
     cx, cy = PixelCalibration.from_config(CFG.calibration).px_to_base(np.array([1000.0, 1010.0]))
     assert abs(x - cx) < 2e-3 and abs(y - cy) < 2e-3
     assert np.hypot(scene.robot.x_m - cx, scene.robot.y_m - cy) > 0.03  # the grasp is on the wall
+
+
+def test_faults_count_against_an_object_until_it_is_skipped(cell):
+    from bt_grasp.behaviours.outcome import NoteFault
+
+    cfg = CFG.with_section("tree", max_faults_per_object=2)
+    started(cell)
+    BB.storage[keys.GRASP_CURRENT] = GRASP
+    b = NoteFault("Count the fault", cfg)
+    assert run(b, cell) == Status.SUCCESS
+    assert b.feedback_message == "fault 1/2 on the object at (0.100, 0.450) m"
+    assert BB.storage[keys.PERCEPTION_SKIPPED] == ()
+    BB.storage[keys.GRASP_CURRENT] = RobotGrasp(x_m=0.3, y_m=0.45, yaw_rad=0.0, oz_rad=math.pi, width_m=0.04)
+    tick(b)  # another object: its own count
+    assert BB.storage[keys.PERCEPTION_SKIPPED] == ()
+    BB.storage[keys.GRASP_CURRENT] = GRASP
+    tick(b)
+    assert b.feedback_message == "fault 2 on the object at (0.100, 0.450) m: skipping it"
+    assert BB.storage[keys.PERCEPTION_SKIPPED] == ((0.1, 0.45),)

@@ -46,7 +46,7 @@ from bt_grasp.behaviours.gate import StabilityGate
 from bt_grasp.behaviours.gripper import CloseGripper, OpenGripper, TactileCheck
 from bt_grasp.behaviours.motion import (Lift, Move, MoveToPose, MoveVertical, Place, PlanApproach,
                                         RiseClear)
-from bt_grasp.behaviours.outcome import (CauseIs, GiveUp, MarkFailure, MarkSuccess, RecordOutcome,
+from bt_grasp.behaviours.outcome import (CauseIs, GiveUp, MarkFailure, MarkSuccess, NoteFault, RecordOutcome,
                                          RetryOnLostObject, SkipObject, StartAttempt)
 from bt_grasp.behaviours.perception import ConsistencyCheck, NextBestGrasp, Perceive
 from bt_grasp.behaviours.safety import ClearFault, FaultLatched, NotStopped, RecoverArm, SafetyGuard, StopArm
@@ -169,6 +169,7 @@ def arm_fault_recovery(cfg: CellConfig) -> Sequence:
     return Sequence("Arm fault recovery", memory=True, children=[
         FaultLatched("Fault latched?", cfg),
         MarkFailure("Mark failure (fault)", cfg, cause=CAUSE_OTHER),
+        NoteFault("Count the fault against the object", cfg),
         py_trees.decorators.Retry(f"Recover (<= {n})", guarded, num_failures=n),
     ])
 
