@@ -75,7 +75,7 @@ from bt_grasp.perception import DetectedObject
 METHOD = "novel"
 RAD_TO_DEG = 180.0 / math.pi
 DEG_TO_RAD = math.pi / 180.0
-_PAD_CHUNK = 32  # largest batch of candidates whose pads are checked in one vectorised test
+_WALK_WINDOW = 32  # pending pairs one round of the candidate walk looks at (grows if exhausted)
 
 
 @dataclass(frozen=True)
@@ -524,7 +524,7 @@ def _walk_candidates(table: PairTable, order: np.ndarray, cos1: np.ndarray, cos2
     chosen_mid = np.zeros((0, 2))
     chosen_ang = np.zeros(0)
     known: dict[int, bool] = {}
-    window = _PAD_CHUNK
+    window = _WALK_WINDOW
     speculate = False
     while len(pending) and len(chosen) < cfg.top_k:
         covered = window >= len(pending)  # this round sees every pending pair
