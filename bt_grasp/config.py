@@ -311,9 +311,13 @@ class GripperConfig:
     close_timeout_s: float = 3.0
     max_close_retries: int = 2
     back_off_m: float = 0.01
+    # Before the approach the fingers open to the grasp's width plus this on each side (not
+    # wider than max_opening_m), so they do not land on a neighbouring object.
+    preshape_margin_m: float = 0.015
 
     def __post_init__(self) -> None:
         _require(self.max_opening_m > 0, "max_opening_m", "must be > 0")
+        _require(self.preshape_margin_m >= 0, "preshape_margin_m", "must be >= 0")
         _require(self.close_force_n > 0, "close_force_n", "must be > 0")
         _require(self.contact_threshold_n > 0, "contact_threshold_n", "must be > 0")
         _require(self.close_timeout_s > 0, "close_timeout_s", "must be > 0")
