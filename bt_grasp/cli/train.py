@@ -76,7 +76,9 @@ def run(args: argparse.Namespace) -> int:
     if not out.parent.is_dir():
         raise InputError(f"--out {out}: no such directory {out.parent}")
     cells = sorted({r.cell for r in records})
-    source = f"{' + '.join(p.name for p in paths)} ({', '.join(cells) or 'no cell'})"
+    # Folder and file name: several runs' files are all called records.csv.
+    names = " + ".join(f"{p.parent.name}/{p.name}" if p.parent.name else p.name for p in paths)
+    source = f"{names} ({', '.join(cells) or 'no cell'})"
     result = model_from_records(records, cfg, seed=args.seed, source=source)
     n_grid = len(cfg.max_depth) * len(cfg.min_samples_split) * len(cfg.min_samples_leaf)
     m = result.metrics

@@ -61,6 +61,7 @@ def main() -> int:
            "`report.md` (failures listed by object, area and cause) and the charts of thesis",
            "figures 43-46. All runs are seeded; the simulated cell is MuJoCo with the real tree.", ""]
     simple, complex_, faults = load("simple"), load("complex"), load("simple_gripper_faults")
+    all_faults = load("simple_all_faults")
     if simple:
         out += ["## Comparative experiment, simple objects ([simple/](simple/report.md))", "",
                 "5 objects x 4 areas x 5 trials per method, no stability gate (the methods' grasps alone).", ""]
@@ -68,9 +69,15 @@ def main() -> int:
     if faults:
         out += ["## Same, with the thesis's gripper failure injected ([simple_gripper_faults/](simple_gripper_faults/report.md))", "",
                 "The thesis's remaining failures were the gripper not closing when commanded; here it",
-                "fails to close on 10% of the commands (`--faults gripper_no_close=0.1`). The tree's",
-                "tactile check and close retries recover most of them.", ""]
+                "fails to close on 10% of the commands (`--faults gripper_no_close=0.1`); the tree's",
+                "tactile check sees it and its close retries try again.", ""]
         out += rates_table(faults, thesis=True) + ["", f"Failures: {causes(faults)}.", ""]
+    if all_faults:
+        out += ["## Same, with every simulated fault at once ([simple_all_faults/](simple_all_faults/report.md))", "",
+                f"`--faults {','.join(f'{k}={v}' for k, v in all_faults['run']['faults'].items())}`"
+                " (per command: the gripper not closing, the object slipping out while carried, the"
+                " taxels reading nothing or noise, a camera frame lost, an arm reflex stop).", ""]
+        out += rates_table(all_faults, thesis=True) + ["", f"Failures: {causes(all_faults)}.", ""]
     if complex_:
         out += ["## Complex objects ([complex/](complex/report.md))", ""]
         out += rates_table(complex_, thesis=False) + [""] + per_object_table(complex_)
@@ -89,7 +96,8 @@ def main() -> int:
         bp = info["best_params"]
         out += ["## Stability model trained on the cell's own records ([stability/](stability/train.txt))", "",
                 f"{info['n_records']} attempts that tried a grasp ({info['n_success']} successes,"
-                f" {info['n_failure']} failures) from runs 1-4; gate refusals and perception failures"
+                f" {info['n_failure']} failures) from the simple, complex, gripper-fault and"
+                " whole-belt (`whole_belt.toml`: areas out to 0.88 m, past the reach) runs; gate refusals and perception failures"
                 " are not training data. Thesis grid, seeded stratified 70/30 split.", "",
                 "| | accuracy | precision | recall | F1 | best max_depth / min_samples_leaf / min_samples_split |",
                 "|---|---|---|---|---|---|",

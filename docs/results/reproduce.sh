@@ -9,8 +9,8 @@ R=docs/results
 J="--jobs ${JOBS:-2}"
 WB="--config $R/whole_belt.toml"
 # Only this script's own outputs are removed (records files are never overwritten otherwise).
-rm -rf "$R/simple" "$R/complex" "$R/simple_gripper_faults" "$R/stability_data" "$R/stability" \
-       "$R/gate_off" "$R/gate_on"
+rm -rf "$R/simple" "$R/complex" "$R/simple_gripper_faults" "$R/simple_all_faults" \
+       "$R/stability_data" "$R/stability" "$R/gate_off" "$R/gate_on"
 
 # 1. The comparative experiment (thesis 5.3): 5 simple objects x 4 areas x 5 trials, both methods.
 bt-grasp experiment --method both --objects simple --trials-per-area 5 --seed 0 --no-gate $J --out $R/simple
@@ -19,6 +19,10 @@ bt-grasp experiment --method both --objects complex --trials-per-area 5 --seed 0
 # 3. The thesis's remaining failure mode injected: the gripper does not close 10% of the time.
 bt-grasp experiment --method both --objects simple --trials-per-area 5 --seed 0 --no-gate $J \
     --faults gripper_no_close=0.1 --out $R/simple_gripper_faults
+# 3b. Every fault of the simulated cell at once (not in the thesis): the tree's recoveries.
+bt-grasp experiment --method both --objects simple --trials-per-area 5 --seed 0 --no-gate $J \
+    --faults gripper_no_close=0.1,slip=0.05,taxel_dropout=0.05,camera_drop=0.05,arm_reflex=0.02 \
+    --out $R/simple_all_faults
 # 4. Stability data: every object over the whole belt (past the reach), gripper faults on.
 bt-grasp experiment $WB --method both --objects all --trials-per-area 3 --seed 0 --no-gate $J \
     --faults gripper_no_close=0.1 --out $R/stability_data
@@ -32,5 +36,20 @@ bt-grasp experiment $WB --method novel --objects all --trials-per-area 3 --seed 
     --faults gripper_no_close=0.1 --evaluate-gate $R/stability/model.btgs --out $R/gate_off
 bt-grasp experiment $WB --method novel --objects all --trials-per-area 3 --seed 1 $J \
     --faults gripper_no_close=0.1 --model $R/stability/model.btgs --out $R/gate_on
-# 7. The index page.
+# 7. The trained model becomes the bundled default gate, with the records it was trained on
+#    (bt_grasp.stability.default_model refits from them under another scikit-learn).
+python - "$R" <<'PY'
+import shutil, sys
+from pathlib import Path
+from bt_grasp.records import RecordWriter, read_records
+R = Path(sys.argv[1]); data = Path("bt_grasp/data")
+runs = ["simple", "complex", "simple_gripper_faults", "stability_data"]
+(data / "stability_records.csv").unlink(missing_ok=True)
+with RecordWriter(data / "stability_records.csv") as w:
+    for run in runs:
+        w.extend(read_records(R / run / "records.csv"))
+shutil.copy(R / "stability" / "model.btgs", data / "stability_model.btgs")
+shutil.copy(R / "stability" / "model.png", data / "stability_model.png")
+PY
+# 8. The index page.
 python "$R/make_index.py"
