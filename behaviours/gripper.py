@@ -6,6 +6,7 @@ from py_trees.common import Status
 
 from bt_grasp.behaviours import keys
 from bt_grasp.behaviours.base import CAUSE_GRIPPER, CellBehaviour
+from bt_grasp.config import CellConfig
 from bt_grasp.drivers.protocols import GripperState, MotionStatus
 
 
@@ -50,12 +51,25 @@ class _GripperMotion(CellBehaviour):
 
 
 class OpenGripper(_GripperMotion):
-    """Open the fingers fully (``gripper.max_opening_m``)."""
+    """Open the fingers fully (``gripper.max_opening_m``), or with ``preshape`` to the current
+    grasp's width plus ``gripper.preshape_margin_m`` on each side (no wider than fully)."""
 
     verb = "open"
+    READS = (keys.GRASP_CURRENT,)
+
+    def __init__(self, name: str, cfg: CellConfig, preshape: bool = False) -> None:
+        super().__init__(name, cfg)
+        self.preshape = preshape
+
+    def width_m(self) -> float:
+        g = self.cfg.gripper
+        grasp = self.get(keys.GRASP_CURRENT) if self.preshape else None
+        if grasp is None:
+            return g.max_opening_m
+        return min(g.max_opening_m, float(grasp.width_m) + 2.0 * g.preshape_margin_m)
 
     def start(self) -> None:
-        self.cell.gripper.open(self.cfg.gripper.max_opening_m)
+        self.cell.gripper.open(self.width_m())
 
 
 class CloseGripper(_GripperMotion):

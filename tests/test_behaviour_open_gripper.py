@@ -48,3 +48,21 @@ def test_preempted_open_holds():
     tick(b)
     b.stop(Status.INVALID)
     assert gripper.call_names() == ["open", "stop"]
+
+
+def test_preshape_opens_to_the_grasp_width_plus_margins_capped_at_the_full_opening():
+    import math
+
+    from bt_grasp.behaviours import keys
+    from bt_grasp.calibration import RobotGrasp
+
+    gripper = MockGripper()
+    b = OpenGripper("Pre-shape", CFG, preshape=True)
+    b.setup(cell=mock_cell(gripper=gripper))
+    bb = py_trees.blackboard.Blackboard.storage
+    bb[keys.GRASP_CURRENT] = RobotGrasp(x_m=0.1, y_m=0.4, yaw_rad=0.0, oz_rad=math.pi, width_m=0.05)
+    assert tick(b) == Status.SUCCESS
+    bb[keys.GRASP_CURRENT] = RobotGrasp(x_m=0.1, y_m=0.4, yaw_rad=0.0, oz_rad=math.pi, width_m=0.11)
+    tick(b)
+    m = CFG.gripper.preshape_margin_m
+    assert gripper.called("open") == [(pytest.approx(0.05 + 2 * m),), (CFG.gripper.max_opening_m,)]

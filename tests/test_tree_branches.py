@@ -116,7 +116,10 @@ def test_the_normal_path_picks_and_places(solvers):
     root, records, seen = drive(cell, solvers)
     assert root.status == Status.SUCCESS
     assert [r.outcome for r in records] == ["success"]
-    assert cell.gripper.call_names() == ["open", "close", "open"]  # open, grip, release at the bin
+    # open, pre-shape to the grasp's width, grip, release at the bin
+    assert cell.gripper.call_names() == ["open", "open", "close", "open"]
+    width = BB.storage[keys.GRASP_CURRENT].width_m + 2 * CFG.gripper.preshape_margin_m
+    assert cell.gripper.called("open")[1] == (pytest.approx(width),)
     assert len(cell.arm.trajectories) == 4  # approach, descend, lift, to the bin
     assert Status.SUCCESS not in seen["Skip and say why"]
 
@@ -176,7 +179,7 @@ def test_gripper_fails_once_then_the_re_close_holds(solvers):
     root, records, seen = drive(cell, solvers)
     assert records[0].outcome == "success"
     assert BB.storage[keys.GRIPPER_CLOSE_ATTEMPTS] == 2
-    assert cell.gripper.call_names() == ["open", "close", "open", "close", "open"]
+    assert cell.gripper.call_names() == ["open", "open", "close", "open", "close", "open"]
     assert Status.SUCCESS in seen["Re-close (<= 2)"]
     # back off and re-descend: two more vertical motions than the normal path
     assert len(cell.arm.trajectories) == 6

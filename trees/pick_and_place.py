@@ -17,6 +17,7 @@ Shape (recoveries are the later children of Selectors, in the order they are tri
                   Other IK seeds            (IK failed) -> Plan approach with random restarts
                   Next-best grasp           Retry over the candidates -> gate -> plan
                   Advance conveyor          (if it helps) advance, re-perceive, gate, plan
+                Pre-shape gripper           open to the grasp's width + margins
                 Approach, Descend
                 Grip                        Selector (memory)
                   Close and check
@@ -61,8 +62,8 @@ def _timed(child: py_trees.behaviour.Behaviour, cfg: CellConfig, duration_s: flo
     return ClockTimeout(f"{child.name} (<= {d:g} s)", child, cfg, d, cause)
 
 
-def _open(name: str, cfg: CellConfig) -> ClockTimeout:
-    return _timed(OpenGripper(name, cfg), cfg, cfg.gripper.close_timeout_s, CAUSE_GRIPPER)
+def _open(name: str, cfg: CellConfig, preshape: bool = False) -> ClockTimeout:
+    return _timed(OpenGripper(name, cfg, preshape), cfg, cfg.gripper.close_timeout_s, CAUSE_GRIPPER)
 
 
 def _close(name: str, cfg: CellConfig) -> ClockTimeout:
@@ -125,7 +126,7 @@ def grip(cfg: CellConfig) -> Selector:
     if retries > 0:
         children.append(py_trees.decorators.Retry(f"Re-close (<= {retries})", Sequence(
             "Open, back off, re-close", memory=True, children=[
-                _open("Open gripper", cfg),
+                _open("Open gripper", cfg, preshape=True),
                 _timed(MoveVertical("Back off", cfg, "back_off"), cfg),
                 _timed(MoveVertical("Re-descend", cfg, "grasp"), cfg),
                 _close("Close gripper", cfg),
@@ -144,6 +145,7 @@ def pick_object(cfg: CellConfig, method: str) -> Sequence:
         _timed(MoveToPose("Ready pose", cfg), cfg),
         _open("Open gripper", cfg),
         acquire_grasp(cfg, method),
+        _open("Pre-shape gripper", cfg, preshape=True),
         _timed(Move("Approach", cfg, "approach"), cfg),
         _timed(MoveVertical("Descend", cfg, "grasp"), cfg),
         grip(cfg),
