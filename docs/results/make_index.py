@@ -60,6 +60,11 @@ def main() -> int:
            "`docs/results/reproduce.sh`). Each folder holds the run's `records.csv`, `summary.json`,",
            "`report.md` (failures listed by object, area and cause) and the charts of thesis",
            "figures 43-46. All runs are seeded; the simulated cell is MuJoCo with the real tree.", ""]
+    commit = HERE / "commit.txt"
+    if commit.exists():
+        lines = commit.read_text().split("\n")
+        out += [f"Run on commit `{lines[0]}`" + (f" with local changes to {', '.join(l.split()[-1] for l in lines[1:] if l)}"
+                if any(lines[1:]) else "") + ".", ""]
     simple, complex_, faults = load("simple"), load("complex"), load("simple_gripper_faults")
     all_faults = load("simple_all_faults")
     if simple:

@@ -11,6 +11,9 @@ WB="--config $R/whole_belt.toml"
 # Only this script's own outputs are removed (records files are never overwritten otherwise).
 rm -rf "$R/simple" "$R/complex" "$R/simple_gripper_faults" "$R/simple_all_faults" \
        "$R/stability_data" "$R/stability" "$R/gate_off" "$R/gate_on"
+# The code the results come from (a modified working tree is noted).
+{ git rev-parse --short HEAD; git status --porcelain --untracked-files=no -- bt_grasp behaviours drivers trees \
+    | sed 's/^/modified: /'; } > "$R/commit.txt" 2>/dev/null || true
 
 # 1. The comparative experiment (thesis 5.3): 5 simple objects x 4 areas x 5 trials, both methods.
 bt-grasp experiment --method both --objects simple --trials-per-area 5 --seed 0 --no-gate $J --out $R/simple
