@@ -5,6 +5,9 @@ from py_trees.common import Status
 
 from bt_grasp.behaviours import keys
 from bt_grasp.behaviours.base import CAUSE_OTHER, CellBehaviour
+from bt_grasp.behaviours.perception import target_centre
+from bt_grasp.calibration import PixelCalibration
+from bt_grasp.config import CellConfig
 from bt_grasp.drivers.protocols import MotionStatus
 
 
@@ -45,20 +48,25 @@ class AdvanceConveyor(CellBehaviour):
 
 
 class ConveyorHelps(CellBehaviour):
-    """Condition: the cell has a conveyor, and advancing it keeps the current target within
-    the reach (x + advance <= ``tree.conveyor_max_target_x_m``). With no target at all (nothing
-    seen) advancing brings new objects: SUCCESS too."""
+    """Condition: the cell has a conveyor, and advancing it keeps the object being tried
+    within the reach (x + advance <= ``tree.conveyor_max_target_x_m``). Nothing seen at all:
+    advancing brings new objects, SUCCESS too."""
 
-    READS = (keys.GRASP_CURRENT,)
+    READS = (keys.GRASP_CURRENT, keys.GRASP_CONFIRMED, keys.PERCEPTION_SCENE, keys.PERCEPTION_SKIPPED)
+
+    def __init__(self, name: str, cfg: CellConfig) -> None:
+        super().__init__(name, cfg)
+        self.calibration = PixelCalibration.from_config(cfg.calibration)
 
     def update(self) -> Status:
         if self.cell.conveyor is None:
             return self.fail_quietly("the cell has no conveyor")
-        grasp = self.get(keys.GRASP_CURRENT)
         d, limit = self.cfg.tree.conveyor_advance_m, self.cfg.tree.conveyor_max_target_x_m
-        if grasp is None:
+        where = target_centre(self, self.calibration)
+        if where is None:
             return self.ok("no target: advancing brings new objects")
-        if grasp.x_m + d > limit:
-            return self.fail_quietly(f"the target at x {grasp.x_m:.3f} m would move past "
+        x = where[0]
+        if x + d > limit:
+            return self.fail_quietly(f"the target at x {x:.3f} m would move past "
                                      f"{limit:.3f} m: advancing would not help")
-        return self.ok(f"the target moves to x {grasp.x_m + d:.3f} m")
+        return self.ok(f"the target moves to x {x + d:.3f} m")

@@ -17,6 +17,7 @@ from py_trees.common import Status
 
 from bt_grasp.behaviours import keys
 from bt_grasp.behaviours.base import CAUSE_OTHER, CAUSE_SLIP, CellBehaviour, CellMixin
+from bt_grasp.behaviours.perception import target_centre
 from bt_grasp.calibration import PixelCalibration
 from bt_grasp.config import CellConfig
 from bt_grasp.records import FAILURE_CAUSES, AttemptRecord
@@ -116,7 +117,8 @@ class MarkFailure(CellBehaviour):
 class SkipObject(MarkFailure):
     """Give up on this object and say so: it is marked failed and later perception ignores it."""
 
-    READS = MarkFailure.READS + (keys.GRASP_CURRENT, keys.GRASP_CONFIRMED, keys.PERCEPTION_SKIPPED)
+    READS = MarkFailure.READS + (keys.GRASP_CURRENT, keys.GRASP_CONFIRMED, keys.PERCEPTION_SCENE,
+                                 keys.PERCEPTION_SKIPPED)
     WRITES = MarkFailure.WRITES + (keys.PERCEPTION_SKIPPED,)
 
     def __init__(self, name: str, cfg: CellConfig) -> None:
@@ -132,22 +134,7 @@ class SkipObject(MarkFailure):
         return self.ok(f"skipping the object at ({where[0]:.3f}, {where[1]:.3f}) m ({cause}): {reason}")
 
     def _where(self) -> tuple[float, float] | None:
-        return object_centre(self, self.calibration)
-
-
-def object_centre(node: CellBehaviour, calibration: PixelCalibration) -> tuple[float, float] | None:
-    """The centre (base frame) of the object the current grasp is on: the detected object
-    nearest to the grasp (a ring's grasp is on its wall, well off its centre)."""
-    grasp = node.get(keys.GRASP_CURRENT)
-    if grasp is None:
-        return None
-    scene = node.get(keys.GRASP_CONFIRMED)
-    if scene is None or not scene.perception.objects:
-        return (float(grasp.x_m), float(grasp.y_m))
-    centres = calibration.px_to_base(np.array([o.centroid_px for o in scene.perception.objects], dtype=float))
-    d = np.hypot(centres[:, 0] - grasp.x_m, centres[:, 1] - grasp.y_m)
-    x, y = centres[int(np.argmin(d))]
-    return (float(x), float(y))
+        return target_centre(self, self.calibration)
 
 
 class NoteFault(CellBehaviour):
@@ -156,7 +143,8 @@ class NoteFault(CellBehaviour):
     A random reflex deserves another try; a collision the arm meets every time does not.
     """
 
-    READS = (keys.GRASP_CURRENT, keys.GRASP_CONFIRMED, keys.PERCEPTION_FAULTED, keys.PERCEPTION_SKIPPED)
+    READS = (keys.GRASP_CURRENT, keys.GRASP_CONFIRMED, keys.PERCEPTION_SCENE, keys.PERCEPTION_FAULTED,
+             keys.PERCEPTION_SKIPPED)
     WRITES = (keys.PERCEPTION_FAULTED, keys.PERCEPTION_SKIPPED)
 
     def __init__(self, name: str, cfg: CellConfig) -> None:
@@ -164,7 +152,7 @@ class NoteFault(CellBehaviour):
         self.calibration = PixelCalibration.from_config(cfg.calibration)
 
     def update(self) -> Status:
-        where = object_centre(self, self.calibration)
+        where = target_centre(self, self.calibration)
         if where is None:
             return self.ok("no object being picked")
         r = self.cfg.tree.skip_radius_m

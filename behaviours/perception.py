@@ -16,6 +16,32 @@ from bt_grasp.config import CellConfig
 from bt_grasp.scene import METHODS, ScenePlan, plan_object, plan_scene
 
 
+def is_skipped(xy: Any, skipped: tuple[tuple[float, float], ...], radius_m: float) -> bool:
+    """Whether a base-frame point lies within ``radius_m`` of a skipped object's centre."""
+    return any(math.hypot(float(xy[0]) - sx, float(xy[1]) - sy) <= radius_m for sx, sy in skipped)
+
+
+def target_centre(node: CellBehaviour, calibration: PixelCalibration) -> tuple[float, float] | None:
+    """The centre (base frame) of the object being tried: the detected object nearest to the
+    current grasp (a ring's grasp is on its wall, well off its centre); with no grasp, the
+    leftmost object of the newest frame that is not skipped (seen, but without a grasp)."""
+    grasp = node.get(keys.GRASP_CURRENT)
+    scene = node.get(keys.GRASP_CONFIRMED) if grasp is not None else node.get(keys.PERCEPTION_SCENE)
+    objects = scene.perception.objects if scene is not None else ()
+    if not objects:
+        return None if grasp is None else (float(grasp.x_m), float(grasp.y_m))
+    centres = calibration.px_to_base(np.array([o.centroid_px for o in objects], dtype=float))
+    if grasp is not None:
+        d = np.hypot(centres[:, 0] - grasp.x_m, centres[:, 1] - grasp.y_m)
+        x, y = centres[int(np.argmin(d))]
+        return (float(x), float(y))
+    skipped = node.get(keys.PERCEPTION_SKIPPED, ())
+    for x, y in centres:  # objects are sorted leftmost first
+        if not is_skipped((x, y), skipped, node.cfg.tree.skip_radius_m):
+            return (float(x), float(y))
+    return None
+
+
 class Perceive(CellBehaviour):
     """Grab one frame and plan the target's grasps (one frame per tick; never waits).
 
@@ -73,9 +99,8 @@ class Perceive(CellBehaviour):
                          timing_ms=scene.timing_ms)
 
     def _is_skipped(self, obj: Any, skipped: tuple[tuple[float, float], ...]) -> bool:
-        x, y = self.calibration.px_to_base(np.asarray(obj.centroid_px, dtype=float))
-        r = self.cfg.tree.skip_radius_m
-        return any(math.hypot(x - sx, y - sy) <= r for sx, sy in skipped)
+        xy = self.calibration.px_to_base(np.asarray(obj.centroid_px, dtype=float))
+        return is_skipped(xy, skipped, self.cfg.tree.skip_radius_m)
 
 
 class ConsistencyCheck(CellMixin, py_trees.decorators.Decorator):

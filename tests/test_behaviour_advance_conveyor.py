@@ -1,6 +1,7 @@
 """AdvanceConveyor with a mocked belt."""
 from __future__ import annotations
 
+import numpy as np
 import py_trees
 import pytest
 from py_trees.common import Status
@@ -75,3 +76,21 @@ def test_advancing_helps_only_while_the_target_stays_within_reach():
     m = mock_cell()
     b.setup(cell=Cell(camera=m.camera, arm=m.arm, gripper=m.gripper, clock=m.clock, conveyor=None))
     assert tick(b) == Status.FAILURE
+
+
+def test_an_object_seen_without_a_grasp_is_not_pushed_out_of_reach():
+    from bt_grasp.behaviours.conveyor import ConveyorHelps
+    from bt_grasp.behaviours.testing import belt_frame
+    from bt_grasp.calibration import PixelCalibration
+    from bt_grasp.scene import plan_scene
+
+    cal = PixelCalibration.from_config(CFG.calibration)
+    u, v = cal.base_to_px(np.array([0.40, 0.45]))
+    too_wide = ("box", (int(u), int(v)), (160, 140), 0.0)  # wider than the fingers open
+    scene = plan_scene(belt_frame(CFG, [too_wide]), CFG)
+    assert scene.robot is None and len(scene.perception.objects) == 1
+    BB.storage[keys.PERCEPTION_SCENE] = scene
+    BB.storage[keys.GRASP_CURRENT] = None
+    b = ConveyorHelps("Advancing helps?", CFG)
+    b.setup(cell=mock_cell())
+    assert tick(b) == Status.FAILURE and "would move past" in b.feedback_message
