@@ -135,19 +135,6 @@ def _as_points(contour: np.ndarray, what: str) -> np.ndarray:
     return pts.astype(np.float64)
 
 
-def _neighbours(lengths: list[int], k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Indices of the points k ahead, k behind and 1 ahead, contours stacked, each wrapping."""
-    ahead, behind, nxt = [], [], []
-    start = 0
-    for n in lengths:
-        r = np.arange(n)
-        ahead.append(start + (r + k) % n)
-        behind.append(start + (r - k) % n)
-        nxt.append(start + (r + 1) % n)
-        start += n
-    return np.concatenate(ahead), np.concatenate(behind), np.concatenate(nxt)
-
-
 def _theta_deg(tu: np.ndarray, tv: np.ndarray, cfg: GraspConfig) -> np.ndarray:
     """Tangent angles from the chord (tu, tv) = p[i + k] - p[i - k] (module doc convention)."""
     theta = np.arctan2(tv, -tu) % (2.0 * math.pi)
@@ -157,7 +144,7 @@ def _theta_deg(tu: np.ndarray, tv: np.ndarray, cfg: GraspConfig) -> np.ndarray:
     return theta * RAD_TO_DEG
 
 
-def _normals(tu: np.ndarray, tv: np.ndarray, side: np.ndarray) -> np.ndarray:
+def _normals(tu: np.ndarray, tv: np.ndarray, side: np.ndarray | float) -> np.ndarray:
     """Unit (side * tv, -side * tu); a zero chord gives a zero normal (never feasible)."""
     nu, nv = side * tv, -side * tu
     norm = np.sqrt(nu * nu + nv * nv)
@@ -165,38 +152,41 @@ def _normals(tu: np.ndarray, tv: np.ndarray, side: np.ndarray) -> np.ndarray:
     return np.stack([nu / norm, nv / norm], axis=1)
 
 
-def _material_side(u: np.ndarray, v: np.ndarray, nxt: np.ndarray, label: np.ndarray,
-                   n_contours: int) -> np.ndarray:
-    """Per point, +1 or -1 so that (side tv, -side tu) points away from the material.
+def _chords(c: np.ndarray, k: int) -> np.ndarray:
+    """p[i + k] - p[i - k] of a closed contour (N, 2), indices wrapping."""
+    n = len(c)
+    if k < n:  # two rolled copies: cheaper than index arithmetic
+        return np.concatenate((c[k:], c[:k])) - np.concatenate((c[n - k:], c[:n - k]))
+    r = np.arange(n)
+    return c[(r + k) % n] - c[(r - k) % n]
 
-    Shoelace sign of each contour in (u, v): positive means the interior lies to the left of
+
+def _winding_sign(c: np.ndarray) -> float:
+    """+1 or -1 so that (side tv, -side tu) points out of the contour's polygon.
+
+    Shoelace sign of the contour in (u, v): positive means the interior lies to the left of
     the travel direction (in these axes), so the right-hand normal (tv, -tu) points out of
-    the polygon. For a hole the material is outside the polygon: the other side.
+    the polygon. (For a hole the material is outside the polygon: the caller negates.) On
+    integer pixels the products and their sums are integers far below 2**53, so the float
+    sum is exact whatever the summation order.
     """
-    cross = u * v[nxt] - u[nxt] * v
-    area2 = np.bincount(label, weights=cross, minlength=n_contours)
-    side = np.where(area2 > 0, 1.0, -1.0)
-    side[1:] *= -1.0  # holes
-    return side[label]
+    nxt = np.concatenate((c[1:], c[:1]))
+    area2 = float(np.sum(c[:, 0] * nxt[:, 1] - nxt[:, 0] * c[:, 1]))
+    return 1.0 if area2 > 0 else -1.0
 
 
 def tangent_angles_deg(contour: np.ndarray, cfg: GraspConfig) -> np.ndarray:
     """theta_i in degrees, [0, 360), from the neighbours +-tangent_offset (see the module doc)."""
-    p = _as_points(contour, "contour")
-    ahead, behind, _ = _neighbours([len(p)], cfg.tangent_offset)
-    return _theta_deg(p[ahead, 0] - p[behind, 0], p[ahead, 1] - p[behind, 1], cfg)
+    t = _chords(_as_points(contour, "contour"), cfg.tangent_offset)
+    return _theta_deg(t[:, 0], t[:, 1], cfg)
 
 
 def outward_normals(contour: np.ndarray, is_hole: bool, cfg: GraspConfig) -> np.ndarray:
     """Unit normals pointing away from the material (out of an outer contour, into a hole)."""
     p = _as_points(contour, "contour")
-    ahead, behind, nxt = _neighbours([len(p)], cfg.tangent_offset)
-    u, v = p[:, 0], p[:, 1]
-    label = np.zeros(len(p), np.int64)
-    side = _material_side(u, v, nxt, label, 1)
-    if is_hole:
-        side = -side
-    return _normals(u[ahead] - u[behind], v[ahead] - v[behind], side)
+    t = _chords(p, cfg.tangent_offset)
+    side = -_winding_sign(p) if is_hole else _winding_sign(p)
+    return _normals(t[:, 0], t[:, 1], side)
 
 
 def slope_score(theta1_deg, theta2_deg):
@@ -274,32 +264,40 @@ class PairTable:
 def _stack_contours(obj: DetectedObject, cfg: GraspConfig):
     contours = [_as_points(obj.outer_px, f"object {obj.id} outer contour")]
     contours += [_as_points(h, f"object {obj.id} hole {k}") for k, h in enumerate(obj.holes_px)]
-    lengths = [len(c) for c in contours]
-    points = np.concatenate(contours) if len(contours) > 1 else contours[0]
-    label = np.repeat(np.arange(len(contours)), lengths)
-    ahead, behind, nxt = _neighbours(lengths, cfg.tangent_offset)
-    u, v = points[:, 0], points[:, 1]
-    tu, tv = u[ahead] - u[behind], v[ahead] - v[behind]
+    k = cfg.tangent_offset
+    if len(contours) == 1:
+        points = contours[0]
+        label = np.zeros(len(points), np.int64)
+        t = _chords(points, k)
+        side = _winding_sign(points)  # the same +-1 for every point
+    else:
+        lengths = [len(c) for c in contours]
+        points = np.concatenate(contours)
+        label = np.repeat(np.arange(len(contours)), lengths)
+        t = np.concatenate([_chords(c, k) for c in contours])
+        # Outer: interior on the left means (tv, -tu) points out; a hole: the other way.
+        signs = [_winding_sign(c) * (1.0 if n == 0 else -1.0) for n, c in enumerate(contours)]
+        side = np.repeat(np.array(signs), lengths)
+    tu, tv = t[:, 0], t[:, 1]
     theta = _theta_deg(tu, tv, cfg)
-    normals = _normals(tu, tv, _material_side(u, v, nxt, label, len(contours)))
+    normals = _normals(tu, tv, side)
     return points, label, theta, normals, len(contours)
 
 
 def _pairs_within_groups(g: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """All (a, b), a < b, of positions sharing a value of the sorted array g, in (a, b) order."""
+    """All (a, b), a < b, of positions sharing a value of the sorted array g, in (a, b) order.
+
+    g holds non-negative group numbers, sorted.
+    """
     n = len(g)
     if n < 2:
         return np.zeros(0, np.int64), np.zeros(0, np.int64)
-    starts = np.flatnonzero(np.diff(g)) + 1
-    ends = np.append(starts, n)  # exclusive end of each group
-    gid = np.zeros(n, np.int64)
-    gid[starts] = 1
-    gid = np.cumsum(gid)
-    partners = ends[gid] - np.arange(n) - 1  # later points of the same row
-    total = int(partners.sum())
-    a = np.repeat(np.arange(n), partners)
+    end = np.cumsum(np.bincount(g))[g]  # exclusive end of each position's group
+    pos = np.arange(n)
+    partners = end - pos - 1  # later positions of the same group
     first = np.cumsum(partners) - partners  # where each a's run of pairs begins
-    b = a + 1 + (np.arange(total) - np.repeat(first, partners))
+    a = np.repeat(pos, partners)
+    b = np.repeat(pos + 1 - first, partners) + np.arange(len(a))
     return a, b
 
 
@@ -330,52 +328,89 @@ def search_pairs(obj: DetectedObject, cfg: GraspConfig) -> PairTable:
         keep = np.bincount(sub, minlength=n_groups * n_contours)[sub] <= cfg.max_points_per_row
         rows_total = int(np.count_nonzero(np.bincount(group, minlength=n_groups)))
     all_kept = bool(keep.all())
-    rows_skipped = 0 if all_kept else int(np.count_nonzero(np.bincount(group[~keep])))
+    rows_skipped = 0 if all_kept else int(np.count_nonzero(np.bincount(group.compress(~keep))))
     qu = qu.ravel()
     flat = None
     if not all_kept:
         flat = np.flatnonzero(keep)  # (rotation, point) of the kept entries
-        group, qu = group[keep], qu[keep]
-    # Order by (rotation, row), then rotated u: one stable sort of a combined key (the rotated
-    # u span is less than `span`, so the key orders rows first; ties keep the point order).
-    qu_lo = float(qu.min()) if len(qu) else 0.0
-    span = float(qu.max()) - qu_lo + 1.0 if len(qu) else 1.0
-    order = np.argsort(group * span + (qu - qu_lo), kind="stable")
-    g, qs = group[order], qu[order]
-    pidx = (order if flat is None else flat[order]) % m  # the point of each sorted entry
-    a, b = _pairs_within_groups(g)
-    # Two points of one row are less than 1 px apart in rotated v, so d >= min_width_px needs
-    # a rotated-u gap above sqrt(min^2 - 1), and d <= max_width_px a gap of at most max: a
-    # cheap test on the sorted u that drops most pairs (neighbours on one side) before the
-    # exact test on d. The 1e-6 px margins cover rounding in the rotation.
-    gap = qs[b] - qs[a]
-    du_lo = math.sqrt(max(cfg.min_width_px ** 2 - 1.0, 0.0)) - 1e-6
-    band = (gap > du_lo) & (gap <= cfg.max_width_px + 1e-6)
-    a, b = a[band], b[band]
+        group, qu = group.take(flat), qu.take(flat)
+    g, qs, pidx, a, b = _row_pairs(group, qu, flat, m, cfg)
     i, j = pidx[a], pidx[b]
     if double:
-        ok = (label[i] == 0) != (label[j] == 0)
-        a, i, j = a[ok], i[ok], j[ok]
+        sel = np.flatnonzero((label.take(i) == 0) != (label.take(j) == 0))
+        a, i, j = a.take(sel), i.take(sel), j.take(sel)
     elif n_contours > 1:
-        ok = (label[i] == 0) & (label[j] == 0)
-        a, i, j = a[ok], i[ok], j[ok]
-    pu, pv = points[:, 0], points[:, 1]
-    u1, v1, u2, v2 = pu[i], pv[i], pu[j], pv[j]
-    eu, ev = u2 - u1, v2 - v1
+        sel = np.flatnonzero((label.take(i) == 0) & (label.take(j) == 0))
+        a, i, j = a.take(sel), i.take(sel), j.take(sel)
+    # take, not fancy indexing: several times faster for rows of a 2-D array (NumPy 2).
+    p1, p2 = points.take(i, axis=0), points.take(j, axis=0)
+    e = p2 - p1
+    eu, ev = e[:, 0], e[:, 1]
     d = np.sqrt(eu * eu + ev * ev)
     ok = (d >= cfg.min_width_px) & (d <= cfg.max_width_px)
     if not ok.all():
-        a, i, j, d = a[ok], i[ok], j[ok], d[ok]
-        u1, v1, u2, v2, eu, ev = u1[ok], v1[ok], u2[ok], v2[ok], eu[ok], ev[ok]
+        sel = np.flatnonzero(ok)
+        a, i, j, d = a.take(sel), i.take(sel), j.take(sel), d.take(sel)
+        p1, p2 = p1.take(sel, axis=0), p2.take(sel, axis=0)
+        eu, ev = eu.take(sel), ev.take(sel)
     w1, w2, w3 = object_weights(obj, cfg)
-    s = slope_score(theta[i], theta[j])
-    c = centre_score((u1 + u2) / 2.0, (v1 + v2) / 2.0, centre, rmax)
+    s = slope_score(theta.take(i), theta.take(j))
+    mid = p1 + p2
+    mid /= 2.0
+    c = centre_score(mid[:, 0], mid[:, 1], centre, rmax)
     w = width_score(d, cfg.max_width_px)
     score = w1 * s + w2 * c + w3 * w
     return PairTable(points=points, label=label, theta_deg=theta, normals=normals, i=i, j=j,
-                     rotation_deg=rot[g[a] // height], d_px=d, slope=s, centre=c, width=w,
+                     rotation_deg=rot[g // height][a], d_px=d, slope=s, centre=c, width=w,
                      score=score, rows_total=rows_total, rows_skipped=rows_skipped,
                      eu_px=eu, ev_px=ev)
+
+
+def _row_pairs(group: np.ndarray, qu: np.ndarray, flat: np.ndarray | None, m: int,
+               cfg: GraspConfig):
+    """Entries sorted into the search order and the pairs of each row that may be in width.
+
+    ``group`` is each kept entry's (rotation, row) number and ``qu`` its rotated u; ``flat``
+    maps kept entries to (rotation * m + point) (None: all kept). Returns the sorted groups,
+    rotated u's and points, and the pairs (a, b), a < b, as positions in that order,
+    lexicographic in (a, b): every pair of a row whose rotated-u gap can hold a width in
+    ``[min_width_px, max_width_px]`` (two points of one row are less than 1 px apart in
+    rotated v, so d >= min needs a gap above sqrt(min^2 - 1) and d <= max a gap of at most
+    max). This only drops pairs early; the exact test on d follows.
+    """
+    du_lo = math.sqrt(max(cfg.min_width_px ** 2 - 1.0, 0.0)) - 1e-6
+    du_hi = cfg.max_width_px + 1e-6
+    n = len(qu)
+    if n < 2:
+        empty = np.zeros(0, np.int64)
+        return group, qu, (np.arange(n) if flat is None else flat) % m, empty, empty
+    # The search order is (rotation, row), then rotated u, ties in entry order (the literal
+    # loop's stable sort). One sort of the key group * span + (qu - qu_lo): the span leaves a
+    # gap of more than max_width_px between rows, so a row's key range plus the largest width
+    # never reaches the next row. Ties of the key are rare, so the plain (unstable, much
+    # faster) sort is used and the order checked; where it is not the search order (equal
+    # keys), a stable lexicographic sort replaces it.
+    qu_lo = float(qu.min())
+    span = float(qu.max()) - qu_lo + cfg.max_width_px + 2.0
+    key = group * span + (qu - qu_lo)
+    order = np.argsort(key)
+    g, qs, sk = group[order], qu[order], key[order]
+    same_row = g[1:] == g[:-1]
+    wrong = (qs[1:] < qs[:-1]) | ((qs[1:] == qs[:-1]) & (order[1:] < order[:-1]))
+    pidx_of = (lambda o: (o if flat is None else flat[o]) % m)
+    if (same_row & wrong).any():
+        order = np.lexsort((qu, group))
+        g, qs = group[order], qu[order]
+        a, b = _pairs_within_groups(g)
+        gap = qs[b] - qs[a]
+        band = (gap > du_lo) & (gap <= du_hi)
+        sel = np.flatnonzero(band)
+        return g, qs, pidx_of(order), a.take(sel), b.take(sel)
+    a, b = _pairs_within_groups(g)
+    gap = qs.take(b) - qs.take(a)
+    sel = np.flatnonzero((gap > du_lo) & (gap <= du_hi))
+    a, b = a.take(sel), b.take(sel)
+    return g, qs, pidx_of(order), a, b
 
 
 def thesis_best_index(table: PairTable) -> int | None:
@@ -387,20 +422,17 @@ def thesis_best_index(table: PairTable) -> int | None:
 
 # --------------------------------------------------------------------------- feasibility
 @functools.lru_cache(maxsize=8)
-def _pad_offsets(depth_px: float, length_px: float) -> tuple[np.ndarray, np.ndarray]:
-    """Sample offsets (along the closing line from the box's start, across it) of one pad box.
+def _pad_axes(depth_px: float, length_px: float) -> tuple[np.ndarray, np.ndarray]:
+    """Sample offsets of one pad box: along the closing line from the box's start, and across.
 
     One sample per pixel or closer in both directions, so no pixel of the box is skipped.
+    The box's samples are every (depth, across) combination.
     """
-    n_depth = int(math.ceil(depth_px)) + 1
-    n_len = int(math.ceil(length_px)) + 1
-    depth = np.linspace(0.0, depth_px, n_depth)
-    across = np.linspace(-length_px / 2.0, length_px / 2.0, n_len)
-    dd, aa = np.meshgrid(depth, across, indexing="ij")
-    dd, aa = dd.ravel(), aa.ravel()
-    dd.flags.writeable = False
-    aa.flags.writeable = False
-    return dd, aa
+    depth = np.linspace(0.0, depth_px, int(math.ceil(depth_px)) + 1)
+    across = np.linspace(-length_px / 2.0, length_px / 2.0, int(math.ceil(length_px)) + 1)
+    depth.flags.writeable = False
+    across.flags.writeable = False
+    return depth, across
 
 
 def pad_start_px(cos_tilt: np.ndarray, cfg: GraspConfig) -> np.ndarray:
@@ -416,24 +448,87 @@ def pad_start_px(cos_tilt: np.ndarray, cfg: GraspConfig) -> np.ndarray:
     return cfg.pad_clearance_px + cfg.pad_length_px / 2.0 * tan_tilt
 
 
+def _pad_pixels(contacts: np.ndarray, outward: np.ndarray, start_px: np.ndarray,
+                cfg: GraspConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Pixel (u, v) of every sample of K pad boxes, as floats, shape (K, n_depth, n_across).
+
+    Sample (d, a) of a box lies at ``contact + outward * (start + d) + perp * a`` with perp
+    = (-ov, ou), rounded with ``floor(x + 0.5)``. The sum is evaluated in the literal loop's
+    order, ``(c + ou * depth) - ov * a``, so both round every sample alike; the first product
+    depends on d only and the second on a only, so each is computed on a (K, n) array and
+    only the sums are done on the full (K, n_depth, n_across) grid.
+    """
+    dd, aa = _pad_axes(cfg.pad_depth_px, cfg.pad_length_px)
+    depth = start_px[:, None] + dd  # (K, n_depth)
+    ou, ov = outward[:, 0:1], outward[:, 1:2]
+    iu = (contacts[:, 0:1] + ou * depth)[:, :, None] - (ov * aa)[:, None, :]
+    iu += 0.5
+    np.floor(iu, out=iu)
+    iv = (contacts[:, 1:2] + ov * depth)[:, :, None] + (ou * aa)[:, None, :]
+    iv += 0.5
+    np.floor(iv, out=iv)
+    return iu, iv
+
+
 def pads_free(contacts: np.ndarray, outward: np.ndarray, start_px: np.ndarray,
               occupancy: np.ndarray, cfg: GraspConfig) -> np.ndarray:
     """Condition 2 for K contacts (K, 2), outward unit directions (K, 2) and box starts (K,)."""
-    dd, aa = _pad_offsets(cfg.pad_depth_px, cfg.pad_length_px)
-    depth = start_px[:, None] + dd  # (K, S): along the closing line
-    ou, ov = outward[:, 0:1], outward[:, 1:2]  # across it: (-ov, ou)
-    iu = np.floor(contacts[:, 0:1] + ou * depth - ov * aa + 0.5)
-    iv = np.floor(contacts[:, 1:2] + ov * depth + ou * aa + 0.5)
+    iu, iv = _pad_pixels(contacts, outward, start_px, cfg)
+    k = len(contacts)
     h, w = occupancy.shape
     occ = occupancy.reshape(-1)
     if iu.min() >= 0 and iv.min() >= 0 and iu.max() < w and iv.max() < h:
         # The usual case, all boxes within the frame: one gather, no masks.
-        return ~(occ[(iv * w + iu).astype(np.intp)] != 0).any(axis=1)
+        iv *= w
+        iv += iu
+        return ~occ[iv.astype(np.intp).reshape(k, -1)].any(axis=1)
     inside = (iu >= 0) & (iu < w) & (iv >= 0) & (iv < h)
     flat = (np.clip(iv, 0, h - 1) * w + np.clip(iu, 0, w - 1)).astype(np.intp)
     hit = occ[flat] != 0
     hit &= inside
-    return ~hit.any(axis=1)
+    return ~hit.reshape(k, -1).any(axis=1)
+
+
+class _PadProbe:
+    """The pad test of one object's pairs on a zero-padded crop of the occupancy around it.
+
+    Every pad box of a pair that passes the friction cone lies within ``reach`` of its
+    contact, a contour point of the object: a crop of the object's box grown by ``reach``
+    holds every sample, so no sample needs a bounds test, and pixels beyond the frame are
+    zero in the crop (free, as :func:`pads_free` counts them). The samples are computed in
+    full-frame coordinates, as :func:`pads_free` does, and only then shifted into the crop
+    (integers: exact), so both tests read the very same pixels.
+    """
+
+    def __init__(self, occupancy: np.ndarray, points: np.ndarray, cos_min: float,
+                 cfg: GraspConfig) -> None:
+        self._occupancy = occupancy
+        self._cfg = cfg
+        # The largest box start of a pair within the cone (pad_start_px decreases with cos).
+        self._start_cap = float(pad_start_px(np.array([cos_min]), cfg)[0])
+        along = self._start_cap + cfg.pad_depth_px
+        reach = int(math.ceil(math.hypot(along, cfg.pad_length_px / 2.0))) + 2
+        h, w = occupancy.shape
+        u0 = int(points[:, 0].min()) - reach
+        v0 = int(points[:, 1].min()) - reach
+        u1 = int(points[:, 0].max()) + reach + 1
+        v1 = int(points[:, 1].max()) + reach + 1
+        crop = np.zeros((v1 - v0, u1 - u0), np.uint8)
+        cu0, cv0, cu1, cv1 = max(u0, 0), max(v0, 0), min(u1, w), min(v1, h)
+        if cu0 < cu1 and cv0 < cv1:
+            crop[cv0 - v0:cv1 - v0, cu0 - u0:cu1 - u0] = occupancy[cv0:cv1, cu0:cu1]
+        self._flat = crop.reshape(-1)
+        self._width = u1 - u0
+        self._offset = float(v0 * (u1 - u0) + u0)
+
+    def free(self, contacts: np.ndarray, outward: np.ndarray, start_px: np.ndarray) -> np.ndarray:
+        if len(start_px) and float(start_px.max()) > self._start_cap:
+            return pads_free(contacts, outward, start_px, self._occupancy, self._cfg)
+        iu, iv = _pad_pixels(contacts, outward, start_px, self._cfg)
+        iv *= self._width
+        iv += iu
+        iv -= self._offset
+        return ~self._flat[iv.astype(np.intp).reshape(len(contacts), -1)].any(axis=1)
 
 
 def contact_cosines(table: PairTable) -> tuple[np.ndarray, np.ndarray]:
@@ -453,11 +548,18 @@ def contact_cosines(table: PairTable) -> tuple[np.ndarray, np.ndarray]:
 def pair_pads_free(table: PairTable, idx: np.ndarray, cos1: np.ndarray, cos2: np.ndarray,
                    occupancy: np.ndarray, cfg: GraspConfig) -> np.ndarray:
     """Condition 2 for the pairs ``idx`` of the table (cos1/cos2 from contact_cosines)."""
-    p1, p2 = table.points[table.i[idx]], table.points[table.j[idx]]
-    e = (p2 - p1) / table.d_px[idx][:, None]
+    return _pair_pads_free(table, idx, cos1, cos2, cfg,
+                           lambda c, o, s: pads_free(c, o, s, occupancy, cfg))
+
+
+def _pair_pads_free(table: PairTable, idx: np.ndarray, cos1: np.ndarray, cos2: np.ndarray,
+                    cfg: GraspConfig, test) -> np.ndarray:
+    p1 = table.points.take(table.i.take(idx), axis=0)
+    p2 = table.points.take(table.j.take(idx), axis=0)
+    e = (p2 - p1) / table.d_px.take(idx)[:, None]
     # Both pads of every pair in one vectorised test: p1's pad beyond p1 (-e), p2's beyond p2.
-    free = pads_free(np.concatenate([p1, p2]), np.concatenate([-e, e]),
-                     pad_start_px(np.concatenate([cos1[idx], cos2[idx]]), cfg), occupancy, cfg)
+    free = test(np.concatenate([p1, p2]), np.concatenate([-e, e]),
+                pad_start_px(np.concatenate([cos1[idx], cos2[idx]]), cfg))
     return free[:len(idx)] & free[len(idx):]
 
 
@@ -509,7 +611,7 @@ def _count_unique_pairs(table: PairTable, idx: np.ndarray) -> int:
 
 
 def _walk_candidates(table: PairTable, order: np.ndarray, cos1: np.ndarray, cos2: np.ndarray,
-                     occupancy: np.ndarray, cfg: GraspConfig) -> list[int]:
+                     probe: _PadProbe, cfg: GraspConfig) -> list[int]:
     """Up to top_k pairs of ``order`` (best first): each feasible and distinct from those before.
 
     The result is that of the plain walk (take a pair if its pads are free and it is distinct
@@ -529,7 +631,8 @@ def _walk_candidates(table: PairTable, order: np.ndarray, cos1: np.ndarray, cos2
     while len(pending) and len(chosen) < cfg.top_k:
         covered = window >= len(pending)  # this round sees every pending pair
         cand = pending[:window]
-        p1, p2 = table.points[table.i[cand]], table.points[table.j[cand]]
+        p1 = table.points.take(table.i.take(cand), axis=0)
+        p2 = table.points.take(table.j.take(cand), axis=0)
         mid = (p1 + p2) / 2.0
         ang = np.arctan2(p2[:, 1] - p1[:, 1], p2[:, 0] - p1[:, 0])
         if chosen:
@@ -551,7 +654,7 @@ def _walk_candidates(table: PairTable, order: np.ndarray, cos1: np.ndarray, cos2
                         break
             test = [x for x in chain if keys[x] not in known]
         if test:
-            free = pair_pads_free(table, cand[test], cos1, cos2, occupancy, cfg)
+            free = _pair_pads_free(table, cand[test], cos1, cos2, cfg, probe.free)
             known.update(zip(cand[test].tolist(), free.tolist()))
         taken: list[int] = []
         stop = len(cand)  # the walk decided the window up to here
@@ -600,7 +703,8 @@ def plan_grasp(obj: DetectedObject, occupancy: np.ndarray, cfg: GraspConfig) -> 
     cos_min = math.cos(cfg.friction_cone_deg * DEG_TO_RAD)
     passing = np.flatnonzero((cos1 >= cos_min) & (cos2 >= cos_min))
     order = ranked_pairs(table, passing)
-    chosen = _walk_candidates(table, order, cos1, cos2, occupancy, cfg)
+    probe = _PadProbe(occupancy, table.points, cos_min, cfg)
+    chosen = _walk_candidates(table, order, cos1, cos2, probe, cfg)
     if not chosen:
         every = np.arange(n_pairs)
         return GraspPlan(best=None, candidates=(), reason=(
