@@ -303,6 +303,18 @@ def _pairs_within_groups(g: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def search_pairs(obj: DetectedObject, cfg: GraspConfig) -> PairTable:
     """The thesis's search, all rotations at once (no Python loop over rotations or rows)."""
+    return _search(obj, cfg, None)[0]
+
+
+def _search(obj: DetectedObject, cfg: GraspConfig, cos_min: float | None):
+    """The search; with ``cos_min``, only the pairs within the friction cone are scored.
+
+    Returns (table, i, j, cos1, cos2): with ``cos_min`` the table holds the pairs that pass
+    the cone (in search order, as a subset of the full table), i/j are every pair's points
+    (for the report when nothing is feasible) and cos1/cos2 the table pairs' contact cosines
+    (:func:`contact_cosines`, computed here before the scores); without it, the full table,
+    its i/j and no cosines. Scoring only the passing pairs changes no score or order.
+    """
     points, label, theta, normals, n_contours = _stack_contours(obj, cfg)
     double = obj.kind == "double" and n_contours > 1
     centre, rmax = contour_centre(points[:len(obj.outer_px)])
@@ -353,6 +365,15 @@ def search_pairs(obj: DetectedObject, cfg: GraspConfig) -> PairTable:
         a, i, j, d = a.take(sel), i.take(sel), j.take(sel), d.take(sel)
         p1, p2 = p1.take(sel, axis=0), p2.take(sel, axis=0)
         eu, ev = eu.take(sel), ev.take(sel)
+    all_i, all_j = i, j
+    cos1 = cos2 = None
+    if cos_min is not None:
+        cos1, cos2 = _cosines(normals, i, j, eu, ev, d)
+        sel = np.flatnonzero((cos1 >= cos_min) & (cos2 >= cos_min))
+        cos1, cos2 = cos1.take(sel), cos2.take(sel)
+        a, i, j, d = a.take(sel), i.take(sel), j.take(sel), d.take(sel)
+        p1, p2 = p1.take(sel, axis=0), p2.take(sel, axis=0)
+        eu, ev = eu.take(sel), ev.take(sel)
     w1, w2, w3 = object_weights(obj, cfg)
     s = slope_score(theta.take(i), theta.take(j))
     mid = p1 + p2
@@ -360,10 +381,11 @@ def search_pairs(obj: DetectedObject, cfg: GraspConfig) -> PairTable:
     c = centre_score(mid[:, 0], mid[:, 1], centre, rmax)
     w = width_score(d, cfg.max_width_px)
     score = w1 * s + w2 * c + w3 * w
-    return PairTable(points=points, label=label, theta_deg=theta, normals=normals, i=i, j=j,
-                     rotation_deg=rot[g // height][a], d_px=d, slope=s, centre=c, width=w,
-                     score=score, rows_total=rows_total, rows_skipped=rows_skipped,
-                     eu_px=eu, ev_px=ev)
+    table = PairTable(points=points, label=label, theta_deg=theta, normals=normals, i=i, j=j,
+                      rotation_deg=rot[g // height][a], d_px=d, slope=s, centre=c, width=w,
+                      score=score, rows_total=rows_total, rows_skipped=rows_skipped,
+                      eu_px=eu, ev_px=ev)
+    return table, all_i, all_j, cos1, cos2
 
 
 def _row_pairs(group: np.ndarray, qu: np.ndarray, flat: np.ndarray | None, m: int,
@@ -505,14 +527,15 @@ class _PadProbe:
         self._occupancy = occupancy
         self._cfg = cfg
         # The largest box start of a pair within the cone (pad_start_px decreases with cos).
-        self._start_cap = float(pad_start_px(np.array([cos_min]), cfg)[0])
+        c = min(max(cos_min, 1e-9), 1.0)  # pad_start_px's formula on one number
+        self._start_cap = (cfg.pad_clearance_px
+                           + cfg.pad_length_px / 2.0 * math.sqrt(max(1.0 - c * c, 0.0)) / c)
         along = self._start_cap + cfg.pad_depth_px
         reach = int(math.ceil(math.hypot(along, cfg.pad_length_px / 2.0))) + 2
         h, w = occupancy.shape
-        u0 = int(points[:, 0].min()) - reach
-        v0 = int(points[:, 1].min()) - reach
-        u1 = int(points[:, 0].max()) + reach + 1
-        v1 = int(points[:, 1].max()) + reach + 1
+        (u0, v0), (u1, v1) = points.min(axis=0).tolist(), points.max(axis=0).tolist()
+        u0, v0 = int(u0) - reach, int(v0) - reach
+        u1, v1 = int(u1) + reach + 1, int(v1) + reach + 1
         crop = np.zeros((v1 - v0, u1 - u0), np.uint8)
         cu0, cv0, cu1, cv1 = max(u0, 0), max(v0, 0), min(u1, w), min(v1, h)
         if cu0 < cu1 and cv0 < cv1:
@@ -537,11 +560,16 @@ def contact_cosines(table: PairTable) -> tuple[np.ndarray, np.ndarray]:
     At p1 the finger comes from beyond p1 towards p2, so the material must face -e there;
     at p2 it must face +e (e the unit vector p1 -> p2).
     """
-    eu, ev = table.eu_px / table.d_px, table.ev_px / table.d_px
-    nu, nv = table.normals[:, 0], table.normals[:, 1]
-    i, j = table.i, table.j
-    c1 = -(nu[i] * eu + nv[i] * ev)
-    c2 = nu[j] * eu + nv[j] * ev
+    return _cosines(table.normals, table.i, table.j, table.eu_px, table.ev_px, table.d_px)
+
+
+def _cosines(normals: np.ndarray, i: np.ndarray, j: np.ndarray, eu_px: np.ndarray,
+             ev_px: np.ndarray, d_px: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    eu, ev = eu_px / d_px, ev_px / d_px
+    n1 = normals.take(i, axis=0)
+    n2 = normals.take(j, axis=0)
+    c1 = -(n1[:, 0] * eu + n1[:, 1] * ev)
+    c2 = n2[:, 0] * eu + n2[:, 1] * ev
     return c1, c2
 
 
@@ -563,17 +591,20 @@ def _pair_pads_free(table: PairTable, idx: np.ndarray, cos1: np.ndarray, cos2: n
     return free[:len(idx)] & free[len(idx):]
 
 
-def _make_grasp(table: PairTable, k: int) -> Grasp:
-    p1 = table.points[table.i[k]]
-    p2 = table.points[table.j[k]]
-    return Grasp(method=METHOD,
-                 p1_px=(float(p1[0]), float(p1[1])), p2_px=(float(p2[0]), float(p2[1])),
-                 center_px=(float((p1[0] + p2[0]) / 2.0), float((p1[1] + p2[1]) / 2.0)),
-                 width_px=float(table.d_px[k]),
-                 angle_px_rad=float(math.atan2(p2[1] - p1[1], p2[0] - p1[0])),
-                 rotation_deg=float(table.rotation_deg[k]), score=float(table.score[k]),
-                 terms=GraspTerms(slope=float(table.slope[k]), centre=float(table.centre[k]),
-                                  width=float(table.width[k])))
+def _make_grasps(table: PairTable, ks: list[int]) -> tuple[Grasp, ...]:
+    """The Grasps of the table's pairs ks (Python floats: one conversion per column)."""
+    idx = np.array(ks, dtype=np.intp)
+    p1s = table.points.take(table.i.take(idx), axis=0).tolist()
+    p2s = table.points.take(table.j.take(idx), axis=0).tolist()
+    cols = zip(table.d_px.take(idx).tolist(), table.rotation_deg.take(idx).tolist(),
+               table.score.take(idx).tolist(), table.slope.take(idx).tolist(),
+               table.centre.take(idx).tolist(), table.width.take(idx).tolist())
+    return tuple(
+        Grasp(method=METHOD, p1_px=(u1, v1), p2_px=(u2, v2),
+              center_px=((u1 + u2) / 2.0, (v1 + v2) / 2.0), width_px=d,
+              angle_px_rad=math.atan2(v2 - v1, u2 - u1), rotation_deg=r, score=sc,
+              terms=GraspTerms(slope=sl, centre=ce, width=wi))
+        for (u1, v1), (u2, v2), (d, r, sc, sl, ce, wi) in zip(p1s, p2s, cols))
 
 
 def is_distinct(a: Grasp, b: Grasp, cfg: GraspConfig) -> bool:
@@ -602,12 +633,7 @@ def _check_occupancy(occupancy: np.ndarray) -> None:
 def ranked_pairs(table: PairTable, among: np.ndarray | None = None) -> np.ndarray:
     """Pair indices (of ``among``, default all) best first, ties in search order."""
     idx = np.arange(len(table.score)) if among is None else among
-    return idx[np.argsort(-table.score[idx], kind="stable")]
-
-
-def _count_unique_pairs(table: PairTable, idx: np.ndarray) -> int:
-    """How many different contour-point pairs (a pair found at two rotations counts once)."""
-    return int(len(np.unique(table.i[idx] * len(table.points) + table.j[idx])))
+    return idx.take(np.argsort(-table.score.take(idx), kind="stable"))
 
 
 def _walk_candidates(table: PairTable, order: np.ndarray, cos1: np.ndarray, cos2: np.ndarray,
@@ -691,26 +717,27 @@ def plan_grasp(obj: DetectedObject, occupancy: np.ndarray, cfg: GraspConfig) -> 
     never distinct from itself.
     """
     _check_occupancy(occupancy)
-    table = search_pairs(obj, cfg)
-    n_pairs = len(table.score)
+    cos_min = math.cos(cfg.friction_cone_deg * DEG_TO_RAD)
+    table, all_i, all_j, cos1, cos2 = _search(obj, cfg, cos_min)
+    n_pairs = len(all_i)
     if n_pairs == 0:
         return GraspPlan(best=None, candidates=(), reason=(
             f"no pair of contour points {cfg.min_width_px:g}-{cfg.max_width_px:g} px apart on "
             f"one row in {cfg.rotations} rotations ({table.rows_skipped} of "
             f"{table.rows_total} rows skipped as flat sides): the object is too large or too "
             f"small for the gripper"))
-    cos1, cos2 = contact_cosines(table)
-    cos_min = math.cos(cfg.friction_cone_deg * DEG_TO_RAD)
-    passing = np.flatnonzero((cos1 >= cos_min) & (cos2 >= cos_min))
-    order = ranked_pairs(table, passing)
+    # The table holds the pairs within the friction cone only, in search order.
+    order = ranked_pairs(table)
     probe = _PadProbe(occupancy, table.points, cos_min, cfg)
     chosen = _walk_candidates(table, order, cos1, cos2, probe, cfg)
     if not chosen:
-        every = np.arange(n_pairs)
+        n_pts = len(table.points)
+        every = np.unique(all_i * n_pts + all_j)
+        within = np.unique(table.i * n_pts + table.j)
         return GraspPlan(best=None, candidates=(), reason=(
-            f"none of {_count_unique_pairs(table, every)} scored pairs is feasible: "
-            f"{_count_unique_pairs(table, np.setdiff1d(every, passing))} fail the "
+            f"none of {len(every)} scored pairs is feasible: "
+            f"{len(np.setdiff1d(every, within))} fail the "
             f"{cfg.friction_cone_deg:g} deg friction cone, the other "
-            f"{_count_unique_pairs(table, passing)} have a finger pad blocked by object pixels"))
-    grasps = tuple(_make_grasp(table, k) for k in chosen)
+            f"{len(within)} have a finger pad blocked by object pixels"))
+    grasps = _make_grasps(table, chosen)
     return GraspPlan(best=grasps[0], candidates=grasps, reason="")
