@@ -306,14 +306,36 @@ def search_pairs(obj: DetectedObject, cfg: GraspConfig) -> PairTable:
     return _search(obj, cfg, None)[0]
 
 
+def _facing_limit(cfg: GraspConfig) -> float | None:
+    """A bound on n . r that every contact of a pair within the friction cone meets.
+
+    r is the search row's direction in the image, (cos t, -sin t) at rotation t: p1 has the
+    smaller rotated u, so e = (p2 - p1) / d is r turned by delta, with sin delta = (rotated
+    v gap) / d < 1 / min_width_px (both points round to one row). The cone asks
+    -n1 . e >= cos(cone) and n2 . e >= cos(cone), so -n1 . r and n2 . r are at least
+    cos(cone + delta). With 0.1 degrees to spare for rounding, a point whose normal faces
+    neither way along the row by that much cannot be a contact of a passing pair there:
+    dropping it before the pairs are formed changes no passing pair. None when the bound
+    is vacuous (cone + delta >= 90 degrees).
+    """
+    s = 1.0 / cfg.min_width_px
+    if s >= 1.0:
+        return None
+    angle = cfg.friction_cone_deg * DEG_TO_RAD + math.asin(s) + 0.1 * DEG_TO_RAD
+    if angle >= math.pi / 2.0:
+        return None
+    return math.cos(angle)
+
+
 def _search(obj: DetectedObject, cfg: GraspConfig, cos_min: float | None):
     """The search; with ``cos_min``, only the pairs within the friction cone are scored.
 
-    Returns (table, i, j, cos1, cos2): with ``cos_min`` the table holds the pairs that pass
-    the cone (in search order, as a subset of the full table), i/j are every pair's points
-    (for the report when nothing is feasible) and cos1/cos2 the table pairs' contact cosines
-    (:func:`contact_cosines`, computed here before the scores); without it, the full table,
-    its i/j and no cosines. Scoring only the passing pairs changes no score or order.
+    Returns (table, cos1, cos2): with ``cos_min`` the table holds the pairs that pass the
+    cone (in search order, a subset of the full table; its rows_* count the rows as the full
+    search does) and cos1/cos2 their contact cosines (:func:`contact_cosines`, computed here
+    before the scores); without it, the full table and no cosines. Points that cannot be a
+    contact of a passing pair are dropped before the pairs are formed (:func:`_facing_limit`)
+    and only the passing pairs are scored: no passing pair, score or order changes.
     """
     points, label, theta, normals, n_contours = _stack_contours(obj, cfg)
     double = obj.kind == "double" and n_contours > 1
@@ -341,13 +363,27 @@ def _search(obj: DetectedObject, cfg: GraspConfig, cos_min: float | None):
         rows_total = int(np.count_nonzero(np.bincount(group, minlength=n_groups)))
     all_kept = bool(keep.all())
     rows_skipped = 0 if all_kept else int(np.count_nonzero(np.bincount(group.compress(~keep))))
+    facing = None
+    lim = _facing_limit(cfg) if cos_min is not None else None
+    if lim is not None:
+        # Only points whose normal faces along the row (p1 side: against it, p2: with it)
+        # can be contacts of a pair within the cone: see _facing_limit.
+        along = (normals[:, 0] * ct - normals[:, 1] * st).ravel()  # n . row direction
+        facing = np.where(along >= lim, 1, np.where(along <= -lim, -1, 0)).astype(np.int8)
+        keep = keep.ravel() & (facing != 0)
+        all_kept = bool(keep.all())
     qu = qu.ravel()
     flat = None
     if not all_kept:
         flat = np.flatnonzero(keep)  # (rotation, point) of the kept entries
         group, qu = group.take(flat), qu.take(flat)
-    g, qs, pidx, a, b = _row_pairs(group, qu, flat, m, cfg)
-    i, j = pidx[a], pidx[b]
+    g, qs, ent, a, b = _row_pairs(group, qu, flat, cfg)
+    if facing is not None:
+        side = facing.take(ent)
+        sel = np.flatnonzero((side.take(a) < 0) & (side.take(b) > 0))
+        a, b = a.take(sel), b.take(sel)
+    pidx = ent % m  # the point of each sorted entry
+    i, j = pidx.take(a), pidx.take(b)
     if double:
         sel = np.flatnonzero((label.take(i) == 0) != (label.take(j) == 0))
         a, i, j = a.take(sel), i.take(sel), j.take(sel)
@@ -365,7 +401,6 @@ def _search(obj: DetectedObject, cfg: GraspConfig, cos_min: float | None):
         a, i, j, d = a.take(sel), i.take(sel), j.take(sel), d.take(sel)
         p1, p2 = p1.take(sel, axis=0), p2.take(sel, axis=0)
         eu, ev = eu.take(sel), ev.take(sel)
-    all_i, all_j = i, j
     cos1 = cos2 = None
     if cos_min is not None:
         cos1, cos2 = _cosines(normals, i, j, eu, ev, d)
@@ -385,16 +420,15 @@ def _search(obj: DetectedObject, cfg: GraspConfig, cos_min: float | None):
                       rotation_deg=rot[g // height][a], d_px=d, slope=s, centre=c, width=w,
                       score=score, rows_total=rows_total, rows_skipped=rows_skipped,
                       eu_px=eu, ev_px=ev)
-    return table, all_i, all_j, cos1, cos2
+    return table, cos1, cos2
 
 
-def _row_pairs(group: np.ndarray, qu: np.ndarray, flat: np.ndarray | None, m: int,
-               cfg: GraspConfig):
+def _row_pairs(group: np.ndarray, qu: np.ndarray, flat: np.ndarray | None, cfg: GraspConfig):
     """Entries sorted into the search order and the pairs of each row that may be in width.
 
     ``group`` is each kept entry's (rotation, row) number and ``qu`` its rotated u; ``flat``
     maps kept entries to (rotation * m + point) (None: all kept). Returns the sorted groups,
-    rotated u's and points, and the pairs (a, b), a < b, as positions in that order,
+    rotated u's and entries (rotation * m + point), and the pairs (a, b), a < b, as positions in that order,
     lexicographic in (a, b): every pair of a row whose rotated-u gap can hold a width in
     ``[min_width_px, max_width_px]`` (two points of one row are less than 1 px apart in
     rotated v, so d >= min needs a gap above sqrt(min^2 - 1) and d <= max a gap of at most
@@ -405,7 +439,7 @@ def _row_pairs(group: np.ndarray, qu: np.ndarray, flat: np.ndarray | None, m: in
     n = len(qu)
     if n < 2:
         empty = np.zeros(0, np.int64)
-        return group, qu, (np.arange(n) if flat is None else flat) % m, empty, empty
+        return group, qu, (np.arange(n) if flat is None else flat), empty, empty
     # The search order is (rotation, row), then rotated u, ties in entry order (the literal
     # loop's stable sort). One sort of the key group * span + (qu - qu_lo): the span leaves a
     # gap of more than max_width_px between rows, so a row's key range plus the largest width
@@ -419,7 +453,7 @@ def _row_pairs(group: np.ndarray, qu: np.ndarray, flat: np.ndarray | None, m: in
     g, qs, sk = group[order], qu[order], key[order]
     same_row = g[1:] == g[:-1]
     wrong = (qs[1:] < qs[:-1]) | ((qs[1:] == qs[:-1]) & (order[1:] < order[:-1]))
-    pidx_of = (lambda o: (o if flat is None else flat[o]) % m)
+    pidx_of = (lambda o: o if flat is None else flat.take(o))
     if (same_row & wrong).any():
         order = np.lexsort((qu, group))
         g, qs = group[order], qu[order]
@@ -707,6 +741,25 @@ def _walk_candidates(table: PairTable, order: np.ndarray, cos1: np.ndarray, cos2
     return chosen
 
 
+def _why_none(obj: DetectedObject, cos_min: float, cfg: GraspConfig) -> str:
+    """Why no pair is feasible, for a person (the full search, run only in that case)."""
+    table = search_pairs(obj, cfg)
+    if len(table.score) == 0:
+        return (f"no pair of contour points {cfg.min_width_px:g}-{cfg.max_width_px:g} px apart "
+                f"on one row in {cfg.rotations} rotations ({table.rows_skipped} of "
+                f"{table.rows_total} rows skipped as flat sides): the object is too large or "
+                f"too small for the gripper")
+    cos1, cos2 = contact_cosines(table)
+    within = (cos1 >= cos_min) & (cos2 >= cos_min)
+    n_pts = len(table.points)
+    key = table.i * n_pts + table.j  # a pair found at two rotations counts once
+    every, inside = np.unique(key), np.unique(key.compress(within))
+    return (f"none of {len(every)} scored pairs is feasible: "
+            f"{len(np.setdiff1d(every, inside))} fail the {cfg.friction_cone_deg:g} deg "
+            f"friction cone, the other {len(inside)} have a finger pad blocked by object "
+            f"pixels")
+
+
 def plan_grasp(obj: DetectedObject, occupancy: np.ndarray, cfg: GraspConfig) -> GraspPlan:
     """The thesis's best grasp of ``obj`` among the physically feasible pairs, and runners-up.
 
@@ -718,26 +771,14 @@ def plan_grasp(obj: DetectedObject, occupancy: np.ndarray, cfg: GraspConfig) -> 
     """
     _check_occupancy(occupancy)
     cos_min = math.cos(cfg.friction_cone_deg * DEG_TO_RAD)
-    table, all_i, all_j, cos1, cos2 = _search(obj, cfg, cos_min)
-    n_pairs = len(all_i)
-    if n_pairs == 0:
-        return GraspPlan(best=None, candidates=(), reason=(
-            f"no pair of contour points {cfg.min_width_px:g}-{cfg.max_width_px:g} px apart on "
-            f"one row in {cfg.rotations} rotations ({table.rows_skipped} of "
-            f"{table.rows_total} rows skipped as flat sides): the object is too large or too "
-            f"small for the gripper"))
     # The table holds the pairs within the friction cone only, in search order.
-    order = ranked_pairs(table)
-    probe = _PadProbe(occupancy, table.points, cos_min, cfg)
-    chosen = _walk_candidates(table, order, cos1, cos2, probe, cfg)
+    table, cos1, cos2 = _search(obj, cfg, cos_min)
+    chosen: list[int] = []
+    if len(table.score):
+        order = ranked_pairs(table)
+        probe = _PadProbe(occupancy, table.points, cos_min, cfg)
+        chosen = _walk_candidates(table, order, cos1, cos2, probe, cfg)
     if not chosen:
-        n_pts = len(table.points)
-        every = np.unique(all_i * n_pts + all_j)
-        within = np.unique(table.i * n_pts + table.j)
-        return GraspPlan(best=None, candidates=(), reason=(
-            f"none of {len(every)} scored pairs is feasible: "
-            f"{len(np.setdiff1d(every, within))} fail the "
-            f"{cfg.friction_cone_deg:g} deg friction cone, the other "
-            f"{len(within)} have a finger pad blocked by object pixels"))
+        return GraspPlan(best=None, candidates=(), reason=_why_none(obj, cos_min, cfg))
     grasps = _make_grasps(table, chosen)
     return GraspPlan(best=grasps[0], candidates=grasps, reason="")
