@@ -11,6 +11,7 @@ BENCH_MODULES = (
     "sim",
     "ik",
     "plan",
+    "tree",
 )
 
 
