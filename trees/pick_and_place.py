@@ -12,7 +12,8 @@ Shape (recoveries are the later children of Selectors, in the order they are tri
               Pick object                   Sequence (memory): the normal path
                 Ready pose, Open gripper
                 Acquire grasp               Selector (memory)
-                  Best grasp                Confirm grasp (15 hits) -> Stability gate -> Plan approach
+                  Best grasp                Confirm grasp (15 hits; again up to 3 times) ->
+                                            Stability gate -> Plan approach
                                             (yaw and yaw + pi from the current configuration)
                   Other IK seeds            (IK failed) -> Plan approach with random restarts
                   Next-best grasp           Retry over the candidates -> gate -> plan
@@ -88,8 +89,10 @@ def _retreat(name: str, cfg: CellConfig) -> Sequence:
 
 def acquire_grasp(cfg: CellConfig, method: str) -> Selector:
     """A confirmed, stable, reachable grasp, with the IK and gate recoveries in order."""
+    n = cfg.tree.max_perception_attempts
+    confirm = _confirm("Confirm grasp", cfg, method)
     best = Sequence("Best grasp", memory=True, children=[
-        _confirm("Confirm grasp", cfg, method),
+        py_trees.decorators.Retry(f"Perceive again (<= {n})", confirm, num_failures=n) if n > 1 else confirm,
         StabilityGate("Stability gate", cfg),
         PlanApproach("Plan approach", cfg),
     ])
