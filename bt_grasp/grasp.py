@@ -76,6 +76,7 @@ METHOD = "novel"
 RAD_TO_DEG = 180.0 / math.pi
 DEG_TO_RAD = math.pi / 180.0
 _WALK_WINDOW = 32  # pending pairs one round of the candidate walk looks at (grows if exhausted)
+_WALK_EXTRA = 10  # pairs a round tests beyond the chain once a blocked pad was seen (doubles)
 
 
 @dataclass(frozen=True)
@@ -499,7 +500,7 @@ def pad_start_px(cos_tilt: np.ndarray, cfg: GraspConfig) -> np.ndarray:
     touches it with its edge, ``pad_length_px / 2 * tan(tilt)`` before the contact. Without
     this a flat side seen 10 degrees off a search direction would block its own pad.
     """
-    c = np.clip(cos_tilt, 1e-9, 1.0)
+    c = np.minimum(np.maximum(cos_tilt, 1e-9), 1.0)  # np.clip, with less overhead
     tan_tilt = np.sqrt(np.maximum(1.0 - c * c, 0.0)) / c
     return cfg.pad_clearance_px + cfg.pad_length_px / 2.0 * tan_tilt
 
@@ -654,7 +655,12 @@ def _distinct(mid: np.ndarray, angle: np.ndarray | float, other_mid: np.ndarray,
     du = mid[..., 0, None] - other_mid[:, 0]
     dv = mid[..., 1, None] - other_mid[:, 1]
     far = du * du + dv * dv > cfg.distinct_center_px * cfg.distinct_center_px
-    dang = np.abs(np.asarray(angle)[..., None] - other_angle) % math.pi
+    # |a - b| % pi for angles in [-pi, pi], without np.remainder (slow): the difference lies
+    # in [0, 2 pi], where x - pi is exact (Sterbenz) and equals fmod(x, pi) below 2 pi; the
+    # second step maps 2 pi (x - pi = pi) to fmod's 0.
+    dang = np.abs(np.asarray(angle)[..., None] - other_angle)
+    dang = np.where(dang >= math.pi, dang - math.pi, dang)
+    dang = np.where(dang >= math.pi, dang - math.pi, dang)
     turned = np.minimum(dang, math.pi - dang) > cfg.distinct_angle_deg * DEG_TO_RAD
     return far | turned
 
@@ -675,11 +681,13 @@ def _walk_candidates(table: PairTable, order: np.ndarray, cos1: np.ndarray, cos2
     """Up to top_k pairs of ``order`` (best first): each feasible and distinct from those before.
 
     The result is that of the plain walk (take a pair if its pads are free and it is distinct
-    from every pair taken so far), computed with few pad tests, the costly part. Rounds work
-    on a window of the pending pairs; pairs not distinct from a taken one are dropped unseen.
-    Optimistic rounds (while no pad was found blocked, the usual case) test only the greedy
-    chain of mutually distinct pairs and take it up to its first blocked pair. After a blocked
-    pad, rounds test every pair of the window at once and walk the whole window.
+    from every pair taken so far), computed with few pad tests and few rounds, the costly
+    parts. Rounds work on a window of the pending pairs; pairs not distinct from a taken one
+    are dropped unseen. A round tests the untested pairs up to the last member of the greedy
+    chain (the pairs the walk would take if every untested pair were free), then walks the
+    window up to its first untested pair. While no pad was found blocked (the usual case)
+    that is all; after a blocked pad the walk goes deeper than the chain, so each round
+    tests at least ``_WALK_EXTRA`` pairs, twice as many after each further block.
     """
     pending = order
     chosen: list[int] = []
@@ -687,7 +695,11 @@ def _walk_candidates(table: PairTable, order: np.ndarray, cos1: np.ndarray, cos2
     chosen_ang = np.zeros(0)
     known: dict[int, bool] = {}
     window = _WALK_WINDOW
-    speculate = False
+    extra = 0
+
+    def pair_pads_test(idx: np.ndarray) -> np.ndarray:
+        return _pair_pads_free(table, idx, cos1, cos2, cfg, probe.free)
+
     while len(pending) and len(chosen) < cfg.top_k:
         covered = window >= len(pending)  # this round sees every pending pair
         cand = pending[:window]
@@ -703,35 +715,38 @@ def _walk_candidates(table: PairTable, order: np.ndarray, cos1: np.ndarray, cos2
             continue  # the window held only pairs like taken ones, now dropped
         differs = _distinct(mid, ang, mid, ang, cfg).tolist()
         keys = cand.tolist()
-        if speculate:
-            test = [x for x in range(len(cand)) if keys[x] not in known]
-        else:
-            chain: list[int] = []
-            for x in range(len(cand)):
-                if all(differs[x][y] for y in chain):
-                    chain.append(x)
-                    if len(chosen) + len(chain) == cfg.top_k:
-                        break
-            test = [x for x in chain if keys[x] not in known]
+        # The greedy chain: the pairs the walk takes if every untested pair is free (known
+        # blocked ones skipped). Every untested pair up to its last member is tested: the
+        # pairs between members are like a member and needed if that member is blocked.
+        chain: list[int] = []
+        last = len(cand) - 1
+        for x in range(len(cand)):
+            if known.get(keys[x], True) and all(differs[x][y] for y in chain):
+                chain.append(x)
+                if len(chosen) + len(chain) == cfg.top_k:
+                    last = x
+                    break
+        test = [x for x in range(len(cand)) if keys[x] not in known]
+        n_chain = sum(1 for x in test if x <= last)
+        test = test[:max(n_chain, extra)]
         if test:
-            free = _pair_pads_free(table, cand[test], cos1, cos2, cfg, probe.free)
+            free = pair_pads_test(cand[test])
             known.update(zip(cand[test].tolist(), free.tolist()))
+            if not free.all():
+                # Blocked pads: the walk goes deeper than the chain; test more at once.
+                extra = max(2 * extra, _WALK_EXTRA)
         taken: list[int] = []
         stop = len(cand)  # the walk decided the window up to here
         for x in range(len(cand)):
             if not all(differs[x][y] for y in taken):
                 continue  # like a pair taken this round
             if keys[x] not in known:
-                stop = x  # optimistic round: the chain ended before this pair
+                stop = x  # the chain ended before this pair
                 break
             if known[keys[x]]:
                 taken.append(x)
                 if len(chosen) + len(taken) == cfg.top_k:
                     break
-            elif not speculate:
-                speculate = True  # a blocked pad: later pairs of the window are undecided
-                stop = x + 1
-                break
         chosen += [keys[x] for x in taken]
         chosen_mid = np.vstack([chosen_mid, mid[taken]])
         chosen_ang = np.append(chosen_ang, ang[taken])
