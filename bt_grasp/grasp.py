@@ -138,7 +138,11 @@ def _as_points(contour: np.ndarray, what: str) -> np.ndarray:
 
 def _theta_deg(tu: np.ndarray, tv: np.ndarray, cfg: GraspConfig) -> np.ndarray:
     """Tangent angles from the chord (tu, tv) = p[i + k] - p[i - k] (module doc convention)."""
-    theta = np.arctan2(tv, -tu) % (2.0 * math.pi)
+    theta = np.arctan2(tv, -tu)
+    # % 2 pi of an angle in [-pi, pi], without np.remainder (slow): fmod leaves it as it is,
+    # and the literal's Python % adds 2 pi to a negative one, a single rounding, as here.
+    # (The chord's integer components never make arctan2 return -0.0.)
+    theta = np.where(theta < 0.0, theta + 2.0 * math.pi, theta)
     if cfg.round_tangent:
         scale = 10.0 ** cfg.tangent_decimals
         theta = np.rint(theta * scale) / scale
@@ -218,10 +222,12 @@ def object_weights(obj: DetectedObject, cfg: GraspConfig) -> tuple[float, float,
 def contour_centre(outer_px: np.ndarray) -> tuple[tuple[float, float], float]:
     """Mean of the outer contour points and the largest point distance from it."""
     p = _as_points(outer_px, "outer contour")
-    c = p.mean(axis=0)
-    du, dv = p[:, 0] - c[0], p[:, 1] - c[1]
+    # p.mean(axis=0) with less overhead: the same sums (add.reduce), the same one division.
+    su, sv = p.sum(axis=0).tolist()
+    cu, cv = su / len(p), sv / len(p)
+    du, dv = p[:, 0] - cu, p[:, 1] - cv
     r = float(np.max(np.sqrt(du * du + dv * dv)))
-    return (float(c[0]), float(c[1])), r
+    return (cu, cv), r
 
 
 def pair_terms(p1: tuple[float, float], p2: tuple[float, float], theta1_deg: float,
@@ -370,8 +376,8 @@ def _search(obj: DetectedObject, cfg: GraspConfig, cos_min: float | None):
         # Only points whose normal faces along the row (p1 side: against it, p2: with it)
         # can be contacts of a pair within the cone: see _facing_limit.
         along = (normals[:, 0] * ct - normals[:, 1] * st).ravel()  # n . row direction
-        facing = np.where(along >= lim, 1, np.where(along <= -lim, -1, 0)).astype(np.int8)
-        keep = keep.ravel() & (facing != 0)
+        keep = keep & (np.abs(along) >= lim)
+        facing = along > 0.0  # kept points: True faces along the row (p2), False against (p1)
         all_kept = bool(keep.all())
     qu = qu.ravel()
     flat = None
@@ -381,7 +387,7 @@ def _search(obj: DetectedObject, cfg: GraspConfig, cos_min: float | None):
     g, qs, ent, a, b = _row_pairs(group, qu, flat, cfg)
     if facing is not None:
         side = facing.take(ent)
-        sel = np.flatnonzero((side.take(a) < 0) & (side.take(b) > 0))
+        sel = np.flatnonzero(side.take(b) > side.take(a))  # a against the row, b along it
         a, b = a.take(sel), b.take(sel)
     pidx = ent % m  # the point of each sorted entry
     i, j = pidx.take(a), pidx.take(b)

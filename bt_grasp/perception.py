@@ -167,6 +167,16 @@ def _full_frame(binary: np.ndarray, bu0: int, bv0: int, shape: tuple[int, int]) 
     return out
 
 
+def _point_mean(pts: np.ndarray) -> tuple[float, float]:
+    """Mean (u, v) of integer points, as ``pts.mean(axis=0)`` gives it, with less overhead.
+
+    The integer sums are exact and so is their float64 sum in ``mean``; either way the only
+    rounding is the one division.
+    """
+    su, sv = pts.sum(axis=0).tolist()
+    return su / len(pts), sv / len(pts)
+
+
 def group_contours(contours: list[np.ndarray], hierarchy: np.ndarray | None,
                    cfg: PerceptionConfig) -> tuple[DetectedObject, ...]:
     """Steps 5-7 on OpenCV's (contours, hierarchy) in full-frame coordinates.
@@ -181,18 +191,19 @@ def group_contours(contours: list[np.ndarray], hierarchy: np.ndarray | None,
     """
     if hierarchy is None or not contours:
         return ()
-    parents = hierarchy.reshape(-1, 4)[:, 3]
-    pts = [c.reshape(-1, 2).astype(np.int32) for c in contours]
-    keep = [len(p) >= cfg.min_contour_points for p in pts]
-    outer_idx = [i for i in range(len(pts)) if keep[i] and parents[i] < 0]
+    parents = hierarchy.reshape(-1, 4)[:, 3].tolist()
+    # Contours below min_contour_points (noise) are never converted; OpenCV's are int32
+    # already, so reshape gives a view, no copy.
+    kept = [i for i, c in enumerate(contours) if len(c) >= cfg.min_contour_points]
+    pts = {i: contours[i].reshape(-1, 2).astype(np.int32, copy=False) for i in kept}
+    outer_idx = [i for i in kept if parents[i] < 0]
     holes_of: dict[int, list[int]] = {i: [] for i in outer_idx}
-    for i in range(len(pts)):
-        if not keep[i] or parents[i] < 0:
+    for i in kept:
+        if parents[i] < 0:
             continue
-        centre = pts[i].mean(axis=0)
-        home = next((o for o in outer_idx
-                     if cv2.pointPolygonTest(pts[o], (float(centre[0]), float(centre[1])),
-                                             False) >= 0), None)
+        centre = _point_mean(pts[i])
+        home = next((o for o in outer_idx if cv2.pointPolygonTest(pts[o], centre, False) >= 0),
+                    None)
         if home is None:
             home = int(parents[i])
         if home in holes_of:  # a kept hole of a dropped (too short) outer contour is noise
@@ -202,8 +213,7 @@ def group_contours(contours: list[np.ndarray], hierarchy: np.ndarray | None,
         outer = pts[o]
         holes = tuple(pts[i] for i in holes_of[o])
         area = float(cv2.contourArea(outer)) - sum(float(cv2.contourArea(hh)) for hh in holes)
-        c = outer.mean(axis=0)
-        made.append((float(c[0]), float(c[1]), outer, holes, area))
+        made.append((*_point_mean(outer), outer, holes, area))
     made.sort(key=lambda m: (m[0], m[1]))
     return tuple(
         DetectedObject(id=k, kind="double" if holes else "single", outer_px=outer,
