@@ -136,6 +136,22 @@ def main() -> int:
             lost = sum(x.succeeded for x, _ in refused)
             out += [f"Trial by trial: of the {len(refused)} trials the gate refused, {avoided} had failed"
                     f" without it (attempts avoided) and {lost} had succeeded (good grasps lost).", ""]
+    out += ["## Reading these numbers", "",
+            "- The simulated cell is kinder than the thesis's real one: the camera calibration is exact,",
+            "  the gripper closes when told unless a fault is injected (and the tree retries a close the",
+            "  taxels did not confirm), and the default belt areas stop at x = 0.65 m, inside the reach.",
+            "  So both methods pick every simple object; the thesis's gap between them (80% vs 73%) came",
+            "  from the real cell's failures, which the fault runs inject one by one.",
+            "- Where the methods do differ here is shape: the baseline grasps at the centroid, which lies",
+            "  off the material of the U and O cut-outs (it finds no grasp there: cause perception). The",
+            "  banana bends less than the thesis's, so its centroid lies on the fruit and the baseline",
+            "  picks it (the thesis: 18%).",
+            "- IK failures appear only near the reach limit (area 1); the whole-belt runs put objects",
+            "  past it on purpose, which is what the stability model learns (its first split is on",
+            "  calc_x). The thesis's other finding, Oz > 3pi/2, cannot occur: the yaw is kept in",
+            "  [pi/2, 3pi/2] by design (METHOD.md, gripper yaw).",
+            "- A trial that ended with an error raised by the cell's software is listed in its run's",
+            "  report (cause other), not hidden.", ""]
     (HERE / "README.md").write_text("\n".join(out))
     print(f"wrote {HERE / 'README.md'}")
     return 0
