@@ -17,11 +17,7 @@ CFG = CellConfig()
 BB = py_trees.blackboard.Blackboard
 
 
-@pytest.fixture(autouse=True)
-def clean_blackboard():
-    BB.clear()
-    yield
-    BB.clear()
+pytestmark = pytest.mark.usefixtures("clean_blackboard")
 
 
 def test_advances_and_moves_the_skipped_positions_with_the_belt():

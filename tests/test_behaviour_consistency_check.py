@@ -16,11 +16,7 @@ BOX = ("box", (900, 1010), (60, 40), 20.0)
 MOVED = ("box", (1100, 1010), (60, 40), 20.0)
 
 
-@pytest.fixture(autouse=True)
-def clean_blackboard():
-    BB.clear()
-    yield
-    BB.clear()
+pytestmark = pytest.mark.usefixtures("clean_blackboard")
 
 
 def make(frames, required=15, max_frames=60, repeat_last=False):

@@ -7,7 +7,7 @@ import pytest
 from py_trees.common import Status
 
 from bt_grasp.behaviours import keys
-from bt_grasp.behaviours.motion import Move, MoveToPose, MoveVertical, make_solvers
+from bt_grasp.behaviours.motion import Move, MoveToPose, MoveVertical
 from bt_grasp.behaviours.testing import tick, tick_until_done
 from bt_grasp.config import CellConfig
 from bt_grasp.drivers.mock import ManualClock, MockArm, mock_cell
@@ -21,16 +21,7 @@ Q_ATOL_RAD = 1e-9
 Z_ATOL_M = 2e-3
 
 
-@pytest.fixture(scope="module")
-def solvers():
-    return make_solvers(CFG)
-
-
-@pytest.fixture(autouse=True)
-def clean_blackboard():
-    BB.clear()
-    yield
-    BB.clear()
+pytestmark = pytest.mark.usefixtures("clean_blackboard")
 
 
 def arm_and_cell(q=None):

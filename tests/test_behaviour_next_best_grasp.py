@@ -16,11 +16,7 @@ CFG = CellConfig()
 BB = py_trees.blackboard.Blackboard
 
 
-@pytest.fixture(autouse=True)
-def clean_blackboard():
-    BB.clear()
-    yield
-    BB.clear()
+pytestmark = pytest.mark.usefixtures("clean_blackboard")
 
 
 def test_steps_through_the_candidates_then_fails_keeping_the_cause():

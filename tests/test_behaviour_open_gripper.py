@@ -13,11 +13,7 @@ from bt_grasp.drivers.mock import MockGripper, mock_cell
 CFG = CellConfig()
 
 
-@pytest.fixture(autouse=True)
-def clean_blackboard():
-    py_trees.blackboard.Blackboard.clear()
-    yield
-    py_trees.blackboard.Blackboard.clear()
+pytestmark = pytest.mark.usefixtures("clean_blackboard")
 
 
 def make(polls: int = 1):

@@ -19,11 +19,7 @@ LEFT = ("box", (900, 1010), (60, 40), 20.0)
 RIGHT = ("ellipse", (1300, 1010), (50, 50), 0.0)
 
 
-@pytest.fixture(autouse=True)
-def clean_blackboard():
-    BB.clear()
-    yield
-    BB.clear()
+pytestmark = pytest.mark.usefixtures("clean_blackboard")
 
 
 def perceive(frames, method="novel") -> tuple[Perceive, MockCamera]:

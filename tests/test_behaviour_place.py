@@ -7,7 +7,7 @@ import pytest
 from py_trees.common import Status
 
 from bt_grasp.behaviours import keys
-from bt_grasp.behaviours.motion import Place, make_solvers
+from bt_grasp.behaviours.motion import Place
 from bt_grasp.behaviours.testing import tick, tick_until_done
 from bt_grasp.config import CellConfig
 from bt_grasp.drivers.mock import ManualClock, MockArm, MockGripper, contact_taxels, mock_cell
@@ -17,16 +17,7 @@ BB = py_trees.blackboard.Blackboard
 POS_ATOL_M = 2e-3
 
 
-@pytest.fixture(scope="module")
-def solvers():
-    return make_solvers(CFG)
-
-
-@pytest.fixture(autouse=True)
-def clean_blackboard():
-    BB.clear()
-    yield
-    BB.clear()
+pytestmark = pytest.mark.usefixtures("clean_blackboard")
 
 
 @pytest.fixture

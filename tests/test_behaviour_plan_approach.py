@@ -9,7 +9,7 @@ import pytest
 from py_trees.common import Status
 
 from bt_grasp.behaviours import keys
-from bt_grasp.behaviours.motion import PlanApproach, make_solvers
+from bt_grasp.behaviours.motion import PlanApproach
 from bt_grasp.behaviours.testing import tick
 from bt_grasp.calibration import RobotGrasp
 from bt_grasp.config import CellConfig
@@ -35,16 +35,7 @@ class NeverConverges:
                         position_error_m=0.004, yaw_error_rad=0.0, iterations=200, yaw_used_rad=yaw_rad)
 
 
-@pytest.fixture(scope="module")
-def solvers():
-    return make_solvers(CFG)
-
-
-@pytest.fixture(autouse=True)
-def clean_blackboard():
-    BB.clear()
-    yield
-    BB.clear()
+pytestmark = pytest.mark.usefixtures("clean_blackboard")
 
 
 def planner(solvers, grasp, recovery=False, arm=None):

@@ -21,11 +21,7 @@ BB = py_trees.blackboard.Blackboard
 GRASP = RobotGrasp(x_m=0.1, y_m=0.45, yaw_rad=0.2, oz_rad=math.pi + 0.2, width_m=0.04)
 
 
-@pytest.fixture(autouse=True)
-def clean_blackboard():
-    BB.clear()
-    yield
-    BB.clear()
+pytestmark = pytest.mark.usefixtures("clean_blackboard")
 
 
 @pytest.fixture

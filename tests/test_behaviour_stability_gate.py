@@ -18,11 +18,7 @@ from bt_grasp.stability import default_model
 BB = py_trees.blackboard.Blackboard
 
 
-@pytest.fixture(autouse=True)
-def clean_blackboard():
-    BB.clear()
-    yield
-    BB.clear()
+pytestmark = pytest.mark.usefixtures("clean_blackboard")
 
 
 class FixedModel:

@@ -6,7 +6,6 @@ import json
 import os
 
 import numpy as np
-import py_trees
 import pytest
 
 os.environ.setdefault("MUJOCO_GL", "osmesa")
@@ -21,11 +20,7 @@ from bt_grasp.trees.runner import run_session  # noqa: E402
 SUMMARY_KEYS = {"picks", "succeeded", "failures", "cycle_s_median", "false_successes"}
 
 
-@pytest.fixture(autouse=True)
-def clean_blackboard():
-    py_trees.blackboard.Blackboard.clear()
-    yield
-    py_trees.blackboard.Blackboard.clear()
+pytestmark = pytest.mark.usefixtures("clean_blackboard")
 
 
 def test_a_short_sim_run_picks_places_and_writes_its_files(tmp_path, capsys):

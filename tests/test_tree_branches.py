@@ -14,7 +14,6 @@ import pytest
 from py_trees.common import Status
 
 from bt_grasp.behaviours import keys
-from bt_grasp.behaviours.motion import make_solvers
 from bt_grasp.behaviours.testing import belt_frame
 from bt_grasp.config import CellConfig
 from bt_grasp.drivers.mock import ManualClock, MockArm, MockCamera, MockConveyor, MockGripper, mock_cell
@@ -64,16 +63,7 @@ class RefusingSolver:
                         position_error_m=0.01, yaw_error_rad=0.0, iterations=0, yaw_used_rad=yaw_rad)
 
 
-@pytest.fixture(scope="module")
-def solvers():
-    return make_solvers(CFG)
-
-
-@pytest.fixture(autouse=True)
-def clean_blackboard():
-    BB.clear()
-    yield
-    BB.clear()
+pytestmark = pytest.mark.usefixtures("clean_blackboard")
 
 
 def cell_with(gripper_script=(), arm=None, frames=None):
