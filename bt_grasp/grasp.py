@@ -75,7 +75,7 @@ from bt_grasp.perception import DetectedObject
 METHOD = "novel"
 RAD_TO_DEG = 180.0 / math.pi
 DEG_TO_RAD = math.pi / 180.0
-_WALK_WINDOW = 32  # pending pairs one round of the candidate walk looks at (grows if exhausted)
+_WALK_WINDOW = 16  # pending pairs one round of the candidate walk looks at
 _WALK_EXTRA = 10  # pairs a round tests beyond the chain once a blocked pad was seen (doubles)
 
 
