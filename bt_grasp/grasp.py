@@ -553,12 +553,13 @@ def pads_free(contacts: np.ndarray, outward: np.ndarray, start_px: np.ndarray,
 
 
 class _PadProbe:
-    """The pad test of one object's pairs on a zero-padded crop of the occupancy around it.
+    """The pad test of one object's pairs, with no bounds test per sample.
 
     Every pad box of a pair that passes the friction cone lies within ``reach`` of its
-    contact, a contour point of the object: a crop of the object's box grown by ``reach``
-    holds every sample, so no sample needs a bounds test, and pixels beyond the frame are
-    zero in the crop (free, as :func:`pads_free` counts them). The samples are computed in
+    contact, a contour point of the object: the object's box grown by ``reach`` holds every
+    sample. When that box lies in the frame the frame is read directly; otherwise a
+    zero-padded crop of it is (pixels beyond the frame are zero there: free, as
+    :func:`pads_free` counts them). The samples are computed in
     full-frame coordinates, as :func:`pads_free` does, and only then shifted into the crop
     (integers: exact), so both tests read the very same pixels.
     """
@@ -577,6 +578,11 @@ class _PadProbe:
         (u0, v0), (u1, v1) = points.min(axis=0).tolist(), points.max(axis=0).tolist()
         u0, v0 = int(u0) - reach, int(v0) - reach
         u1, v1 = int(u1) + reach + 1, int(v1) + reach + 1
+        if u0 >= 0 and v0 >= 0 and u1 <= w and v1 <= h and occupancy.flags.c_contiguous:
+            # The grown box lies in the frame (the usual case): read the frame itself.
+            self._flat = occupancy.reshape(-1)
+            self._width, self._offset = w, 0.0
+            return
         crop = np.zeros((v1 - v0, u1 - u0), np.uint8)
         cu0, cv0, cu1, cv1 = max(u0, 0), max(v0, 0), min(u1, w), min(v1, h)
         if cu0 < cu1 and cv0 < cv1:
