@@ -357,7 +357,8 @@ def _search(obj: DetectedObject, cfg: GraspConfig, cos_min: float | None):
     n_rot, m = row.shape
     row_lo = int(row.min())
     height = int(row.max()) - row_lo + 1
-    group = (row - row_lo + (np.arange(n_rot) * height)[:, None]).ravel()  # (rotation, row)
+    group2d = row - row_lo + (np.arange(n_rot) * height)[:, None]
+    group = group2d.ravel()  # (rotation, row)
     n_groups = n_rot * height
     # Row filter, per contour: count each (rotation, row, contour).
     if n_contours == 1:
@@ -365,7 +366,7 @@ def _search(obj: DetectedObject, cfg: GraspConfig, cos_min: float | None):
         keep = counts[group] <= cfg.max_points_per_row
         rows_total = int(np.count_nonzero(counts))
     else:
-        sub = group * n_contours + np.tile(label, n_rot)
+        sub = (group2d * n_contours + label).ravel()
         keep = np.bincount(sub, minlength=n_groups * n_contours)[sub] <= cfg.max_points_per_row
         rows_total = int(np.count_nonzero(np.bincount(group, minlength=n_groups)))
     all_kept = bool(keep.all())
