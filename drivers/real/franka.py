@@ -87,6 +87,13 @@ class _FrankaArmBase:
         self._fault = fault
         self._status = MotionStatus.FAILED
 
+    def _recovered(self) -> bool:
+        """The end of a successful recover(): the fault latch cleared, no motion, idle."""
+        self._fault = None
+        self._traj = None
+        self._status = MotionStatus.IDLE
+        return True
+
     def _goal_error(self, q: np.ndarray) -> float:
         assert self._traj is not None
         return float(np.max(np.abs(q - self._traj.q_rad[-1])))
@@ -198,13 +205,9 @@ class PandaPyArm(_FrankaArmBase):
             self._panda.recover()  # libfranka's automatic error recovery
             self._panda.raise_error()
         except RuntimeError as exc:
-            self._fault = f"panda_py: {exc}"
-            self._status = MotionStatus.FAILED
+            self._set_fault(f"panda_py: {exc}")
             return False
-        self._fault = None
-        self._traj = None
-        self._status = MotionStatus.IDLE
-        return True
+        return self._recovered()
 
     # -- internals
     def _check_error(self) -> None:
@@ -327,16 +330,12 @@ class FrankyArm(_FrankaArmBase):
             self._robot.recover_from_errors()
             still = bool(self._robot.has_errors)
         except self._lib.Exception as exc:
-            self._fault = f"franky: {type(exc).__name__}: {exc}"
-            self._status = MotionStatus.FAILED
+            self._set_fault(f"franky: {type(exc).__name__}: {exc}")
             return False
         if still:
             self._status = MotionStatus.FAILED
             return False
-        self._fault = None
-        self._traj = None
-        self._status = MotionStatus.IDLE
-        return True
+        return self._recovered()
 
     def _waypoint_motion(self, traj: JointTrajectory) -> Any:
         lib = self._lib
