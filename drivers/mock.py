@@ -71,6 +71,23 @@ class _Recorder:
         return [n for n, _ in self.calls if n not in skipped]
 
 
+class _Device(_Recorder):
+    """A recorder with the driver protocols' ``connect()``/``disconnect()``: both recorded,
+    ``connected`` kept (the camera, the arm and the gripper mocks share them)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.connected = False
+
+    def connect(self) -> None:
+        self._record("connect")
+        self.connected = True
+
+    def disconnect(self) -> None:
+        self._record("disconnect")
+        self.connected = False
+
+
 # --------------------------------------------------------------------------- clock
 class ManualClock(_Recorder):
     """A clock that moves only when told: ``sleep(d)`` and ``advance(d)`` add d to ``now_s()``."""
@@ -98,7 +115,7 @@ class ManualClock(_Recorder):
 
 
 # --------------------------------------------------------------------------- camera
-class MockCamera(_Recorder):
+class MockCamera(_Device):
     """Hands out queued images one per ``grab()``; a ``None`` entry is a dropped frame.
 
     When the queue is empty ``grab()`` returns None, or the last image again when
@@ -114,7 +131,6 @@ class MockCamera(_Recorder):
         self.repeat_last = repeat_last
         self._last: np.ndarray | None = None
         self._seq = 0
-        self.connected = False
         self.push(*frames)
 
     def push(self, *frames: np.ndarray | None) -> None:
@@ -130,14 +146,6 @@ class MockCamera(_Recorder):
     @property
     def pending(self) -> int:
         return len(self._queue)
-
-    def connect(self) -> None:
-        self._record("connect")
-        self.connected = True
-
-    def disconnect(self) -> None:
-        self._record("disconnect")
-        self.connected = False
 
     def grab(self) -> Frame | None:
         self._record("grab")
@@ -163,7 +171,7 @@ class _ArmFault:
     after_s: float | None
 
 
-class MockArm(_Recorder):
+class MockArm(_Device):
     """A 7-joint arm that follows JointTrajectory objects.
 
     Time mode (a ``clock`` and no ``polls_to_finish``): the arm is at ``trajectory.sample(t)``
@@ -200,7 +208,6 @@ class MockArm(_Recorder):
         self._pending_faults: deque[_ArmFault] = deque()
         self._active_fault: _ArmFault | None = None
         self._recover_script: deque[bool] = deque()
-        self.connected = False
         self.trajectories: list[JointTrajectory] = []  # every trajectory started
 
     # -- scripting
@@ -220,11 +227,7 @@ class MockArm(_Recorder):
         self._recover_script.extend(bool(r) for r in results)
 
     # -- Protocol
-    def connect(self) -> None:
-        self._record("connect")
-        self.connected = True
-
-    def disconnect(self) -> None:
+    def disconnect(self) -> None:  # connect() is _Device's; leaving also stops the arm
         self._record("disconnect")
         self.stop_quietly()
         self.connected = False
@@ -349,7 +352,7 @@ def contact_taxels(force_per_pad_n: float) -> np.ndarray:
     return np.full((PADS, TAXELS_PER_PAD), force_per_pad_n / TAXELS_PER_PAD, dtype=float)
 
 
-class MockGripper(_Recorder):
+class MockGripper(_Device):
     """A two-finger gripper whose closes follow a script.
 
     ``contact_script(entries)`` queues one entry per ``close()``:
@@ -382,7 +385,6 @@ class MockGripper(_Recorder):
         self._script: deque[CloseOutcome] = deque()
         self._target: tuple[float, np.ndarray, bool] | None = None  # width, taxels, stall
         self._polls = 0
-        self.connected = False
 
     # -- scripting
     def contact_script(self, entries: Sequence[Any]) -> None:
@@ -429,14 +431,6 @@ class MockGripper(_Recorder):
         self._status = MotionStatus.IDLE
 
     # -- Protocol
-    def connect(self) -> None:
-        self._record("connect")
-        self.connected = True
-
-    def disconnect(self) -> None:
-        self._record("disconnect")
-        self.connected = False
-
     def open(self, width_m: float | None = None) -> None:
         self._record("open", width_m)
         self._check_idle()
