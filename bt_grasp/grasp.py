@@ -791,11 +791,13 @@ def _why_none(obj: DetectedObject, cos_min: float, cfg: GraspConfig) -> str:
 def plan_grasp(obj: DetectedObject, occupancy: np.ndarray, cfg: GraspConfig) -> GraspPlan:
     """The thesis's best grasp of ``obj`` among the physically feasible pairs, and runners-up.
 
-    The friction test runs on every pair at once; the pairs that pass are walked best first
-    and a pair is taken when its pads are free and it is distinct from every pair taken
-    before, until ``top_k`` are taken (see :func:`_walk_candidates` for how the pad test,
-    the costly one, is spared). The same contour pair found again at another rotation is
-    never distinct from itself.
+    The friction test runs on every pair at once, inside the search (points that cannot be a
+    contact of a pair within the cone are dropped before pairs are formed, and only the
+    passing pairs are scored); the pairs that pass are walked best first and a pair is taken
+    when its pads are free and it is distinct from every pair taken before, until ``top_k``
+    are taken (see :func:`_walk_candidates` for how the pad test, the costly one, is spared).
+    The same contour pair found again at another rotation is never distinct from itself.
+    When nothing is feasible the full search is run once more to say why.
     """
     _check_occupancy(occupancy)
     cos_min = math.cos(cfg.friction_cone_deg * DEG_TO_RAD)
