@@ -86,6 +86,18 @@ class JointTrajectory:
         a = (t - self.t_s[i]) / (self.t_s[i + 1] - self.t_s[i])
         return (1 - a) * self.q_rad[i] + a * self.q_rad[i + 1]
 
+    def sample_velocity(self, t: float) -> np.ndarray:
+        """Joint velocity at time t, linearly interpolated: the first sample's before the
+        start, zero from the end on (a trajectory ends at rest, and a follower holds there)."""
+        n = len(self.t_s)
+        if t >= self.t_s[-1] or n == 1:
+            return np.zeros(self.dq_rad_s.shape[1])
+        if t <= 0.0:
+            return self.dq_rad_s[0].copy()
+        i = min(int(t / self.dt_s), n - 2)
+        a = (t - self.t_s[i]) / (self.t_s[i + 1] - self.t_s[i])
+        return self.dq_rad_s[i] + a * (self.dq_rad_s[i + 1] - self.dq_rad_s[i])
+
 
 @dataclass(frozen=True)
 class JointLimits:

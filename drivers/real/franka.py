@@ -43,15 +43,6 @@ def _import_backend(name: str) -> Any:
                           f"optional extra: pip install 'bt-grasp[{_EXTRAS[name]}]'") from None
 
 
-def _dq_at(traj: JointTrajectory, t: float) -> np.ndarray:
-    """Joint velocity at t, linearly interpolated like JointTrajectory.sample."""
-    if t <= 0.0 or t >= traj.t_s[-1]:
-        return np.zeros(7) if t >= traj.t_s[-1] else traj.dq_rad_s[0].copy()
-    i = min(max(int(t / traj.dt_s), 0), len(traj.t_s) - 2)
-    a = (t - traj.t_s[i]) / (traj.t_s[i + 1] - traj.t_s[i])
-    return (1 - a) * traj.dq_rad_s[i] + a * traj.dq_rad_s[i + 1]
-
-
 class _FrankaArmBase:
     """What both backends share: argument checks, the fault latch, the status rules."""
 
@@ -231,7 +222,7 @@ class PandaPyArm(_FrankaArmBase):
         while not self._stream_stop.is_set():
             t = ctrl.get_time()
             try:
-                ctrl.set_control(traj.sample(t), _dq_at(traj, t))
+                ctrl.set_control(traj.sample(t), traj.sample_velocity(t))
             except RuntimeError:
                 return  # the controller died: poll() reports the robot's error
             if t >= traj.duration_s:
@@ -341,7 +332,7 @@ class FrankyArm(_FrankaArmBase):
         lib = self._lib
         times = np.arange(self.cfg.waypoint_period_s, traj.duration_s, self.cfg.waypoint_period_s)
         waypoints = [lib.JointWaypoint(lib.JointState(position=traj.sample(t).tolist(),
-                                                      velocity=_dq_at(traj, t).tolist()))
+                                                      velocity=traj.sample_velocity(t).tolist()))
                      for t in times]
         # The goal, at rest.
         waypoints.append(lib.JointWaypoint(lib.JointState(position=traj.q_rad[-1].tolist(),

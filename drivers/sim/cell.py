@@ -548,17 +548,21 @@ class SimArm:
 
 
 def _sample(traj: JointTrajectory, t: float) -> tuple[np.ndarray, np.ndarray]:
-    """Position and velocity of a trajectory at time t (linear interpolation, held at the end)."""
+    """Position and velocity of a trajectory at time t (linear interpolation, held at the end).
+
+    The velocity is JointTrajectory.sample_velocity. The position keeps the form
+    q0 + a (q1 - q0), not JointTrajectory.sample's (1 - a) q0 + a q1: the two differ in the
+    last bit, and the recorded simulation runs are reproduced bit-for-bit.
+    """
+    dq = traj.sample_velocity(t)
     n = len(traj.t_s)
     if t >= traj.t_s[-1] or n == 1:
-        return traj.q_rad[-1], np.zeros(7)
+        return traj.q_rad[-1], dq
     if t <= 0.0:
-        return traj.q_rad[0], traj.dq_rad_s[0]
+        return traj.q_rad[0], dq
     i = min(int(t / traj.dt_s), n - 2)
     a = (t - traj.t_s[i]) / (traj.t_s[i + 1] - traj.t_s[i])
-    q = traj.q_rad[i] + a * (traj.q_rad[i + 1] - traj.q_rad[i])
-    dq = traj.dq_rad_s[i] + a * (traj.dq_rad_s[i + 1] - traj.dq_rad_s[i])
-    return q, dq
+    return traj.q_rad[i] + a * (traj.q_rad[i + 1] - traj.q_rad[i]), dq
 
 
 class SimGripper:
