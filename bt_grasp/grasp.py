@@ -598,7 +598,8 @@ class _PadProbe:
         iu, iv = _pad_pixels(contacts, outward, start_px, self._cfg)
         iv *= self._width
         iv += iu
-        iv -= self._offset
+        if self._offset:
+            iv -= self._offset
         return ~self._flat[iv.astype(np.intp).reshape(len(contacts), -1)].any(axis=1)
 
 
