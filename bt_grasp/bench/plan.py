@@ -12,7 +12,9 @@ objects, plan the leftmost one. Timed, in this process and on the same frames:
 * ``novel thesis search only``: detect + :func:`bt_grasp.grasp.search_pairs` and its best
   pair, i.e. exactly the literal version's work, for a like-for-like ratio.
 
-Each figure is the median over frames of the best of ``--repeats`` runs of that frame.
+Each figure is the median over frames of the best of ``--repeats`` runs of that frame, each
+runner's runs back to back after one untimed run (see :func:`_time_frames`); the ratio with
+the runs taking turns (cold caches for the novel runs) is printed too.
 The issue's targets: 9 rotations >= 20x faster than the literal loops, 180 rotations faster
 than the literal loops at 9, a whole frame under 10 ms.
 """
@@ -38,7 +40,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("plan", help="perception + grasp planning ms per frame, vs literal loops")
     p.add_argument("--frames", type=int, default=8, help="drawn frames (seeds 0..N-1)")
     p.add_argument("--objects", type=int, default=4, help="objects per frame")
-    p.add_argument("--repeats", type=int, default=5, help="runs per frame (best kept)")
+    p.add_argument("--repeats", type=int, default=5,
+                   help="timed runs per frame and runner, after one untimed (best kept)")
     p.add_argument("--json", action="store_true", help="one JSON object on stdout")
     p.set_defaults(func=run)
 
@@ -88,20 +91,38 @@ def _literal(img: np.ndarray, cfg: CellConfig):
     return (t1 - t0) * 1e3, (t2 - t1) * 1e3, best
 
 
-def _time_frames(frames, runners, repeats):
+def _time_frames(frames, runners, repeats, interleave=False):
     """Per frame and runner the fastest run's (detect ms, plan ms); medians over frames.
 
-    The runners take turns on each frame (not one after the other over all frames), so a
-    change of machine load hits all of them alike.
+    Default: on each frame every runner runs once untimed (its warm-up), then ``repeats``
+    timed runs back to back, the best kept, as ``timeit`` times a function: each runner
+    is timed with its own data in the caches, literal and novel alike. The runner that goes
+    first changes from frame to frame, so a change of machine load hits all of them alike.
+    With ``interleave`` the runners take turns run by run instead (no warm-up): then each
+    novel run follows a literal full-frame run that has evicted its data (slower novel
+    figures; the bench prints that ratio too).
     """
     per = {name: ([], [], []) for name in runners}
-    for img in frames:
+    names = list(runners)
+    for n_frame, img in enumerate(frames):
         fastest = {name: None for name in runners}
-        for _ in range(repeats):
-            for name, (fn, cfg) in runners.items():
-                r = fn(img, cfg)
-                if fastest[name] is None or r[0] + r[1] < fastest[name][0] + fastest[name][1]:
-                    fastest[name] = r
+
+        def timed(name):
+            fn, cfg = runners[name]
+            r = fn(img, cfg)
+            if fastest[name] is None or r[0] + r[1] < fastest[name][0] + fastest[name][1]:
+                fastest[name] = r
+
+        if interleave:
+            for _ in range(repeats):
+                for name in names:
+                    timed(name)
+        else:
+            shift = n_frame % len(names)
+            for name in names[shift:] + names[:shift]:
+                runners[name][0](img, runners[name][1])  # warm-up, untimed
+                for _ in range(repeats):
+                    timed(name)
         for name in runners:
             det, pln, outs = per[name]
             det.append(fastest[name][0])
@@ -124,12 +145,18 @@ def run(args: argparse.Namespace) -> int:
     _novel(frames[0], cfg9)  # warm-up: first calls allocate and load OpenCV's kernels
     # Every runner gets as many runs: the best of fewer runs would be a worse draw of the
     # machine's load and flatter the others.
-    stats = _time_frames(frames, {
+    runners = {
         "literal loops, 9 rotations": (_literal, cfg9),
         "novel, 9 rotations": (_novel, cfg9),
         "novel, 180 rotations": (_novel, cfg180),
         "novel thesis search only, 9": (_novel_thesis_only, cfg9),
-    }, args.repeats)
+    }
+    stats = _time_frames(frames, runners, args.repeats)
+    # The same two at 9 rotations with the runs taking turns (each novel run after a literal
+    # one, cold caches): printed beside, so the effect of the order is in plain sight.
+    cold = _time_frames(frames, {k: runners[k] for k in list(runners)[:2]}, args.repeats,
+                        interleave=True)
+    (cold_lit, _), (cold_n9, _) = cold.values()
     (lit, lit_out), (n9, n9_out), (n180, _), (thesis9, _) = stats.values()
     # The same thesis answer: where the novel best is feasible-and-thesis-best, they agree.
     agree = sum(1 for a, b in zip(n9_out, lit_out)
@@ -144,6 +171,9 @@ def run(args: argparse.Namespace) -> int:
                         "plan_speedup_vs_literal_9": lit["plan_ms"] / r["plan_ms"]}
                  for name, r in rows},
         "frames_where_best_is_the_thesis_best": agree,
+        "interleaved_cold": {"literal_total_ms": cold_lit["total_ms"],
+                             "novel_9_total_ms": cold_n9["total_ms"],
+                             "speedup_9": cold_lit["total_ms"] / cold_n9["total_ms"]},
         "targets": {
             "speedup_9_ge_20x": lit["total_ms"] / n9["total_ms"] >= TARGET_SPEEDUP_9,
             "rot180_faster_than_literal_9": n180["total_ms"] < lit["total_ms"],
@@ -162,6 +192,9 @@ def run(args: argparse.Namespace) -> int:
         print(f"{name:28} {r['detect_ms']:10.2f} {r['plan_ms']:9.2f} {r['total_ms']:9.2f} "
               f"{r['max_total_ms']:9.2f} {lit['total_ms'] / r['total_ms']:8.1f}x "
               f"{lit['plan_ms'] / r['plan_ms']:9.1f}x")
+    print(f"runs taking turns instead (each novel run after a literal one, cold caches): "
+          f"literal {cold_lit['total_ms']:.2f} ms, novel 9 rotations {cold_n9['total_ms']:.2f} "
+          f"ms, {cold_lit['total_ms'] / cold_n9['total_ms']:.1f}x")
     print("(the thesis reports 100-200 ms for its 9 rotations, planning only)")
     print(f"best grasp = the literal thesis best (feasible there too) in {agree} of "
           f"{args.frames} frames")
