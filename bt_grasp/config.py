@@ -283,6 +283,10 @@ class MotionConfig:
     max_waypoint_joint_step_rad: float = 0.3
     waypoint_bisections: int = 4  # a step is halved up to this many times before that verdict
     motion_timeout_s: float = 15.0
+    # A measured start configuration may sit this far beyond a joint limit (a simulated joint
+    # presses into its limit, a real encoder reads past it): it is planned from the limit.
+    # Farther out is an error, not something to plan from.
+    measured_limit_tolerance_rad: float = 0.005
     home_q_rad: tuple[float, ...] = (0.0, -math.pi / 4, 0.0, -3 * math.pi / 4, 0.0, math.pi / 2,
                                      math.pi / 4)
 
@@ -297,6 +301,8 @@ class MotionConfig:
         _require(self.max_waypoint_joint_step_rad > 0, "max_waypoint_joint_step_rad", "must be > 0")
         _require(self.waypoint_bisections >= 0, "waypoint_bisections", "must be >= 0")
         _require(self.motion_timeout_s > 0, "motion_timeout_s", "must be > 0")
+        _require(0.0 <= self.measured_limit_tolerance_rad <= 0.05, "measured_limit_tolerance_rad",
+                 "must be in [0, 0.05]")
         _require(len(self.home_q_rad) == 7, "home_q_rad", "must have 7 joint values")
 
 

@@ -196,13 +196,31 @@ def _check_q(q: np.ndarray, name: str) -> np.ndarray:
     return q
 
 
+def measured_into_limits(q: np.ndarray, limits: JointLimits, tolerance_rad: float,
+                         name: str = "q_start") -> np.ndarray:
+    """A measured configuration brought onto its joint limits when it is at most tolerance_rad
+    beyond them; farther out raises :class:`MotionError` naming the joint."""
+    lo, hi = limits.q_lower_rad, limits.q_upper_rad
+    beyond = np.maximum(lo - q, q - hi)
+    j = int(np.argmax(beyond))
+    if beyond[j] > tolerance_rad:
+        raise MotionError(f"{name}: joint {j + 1} at {q[j]:.5f} rad is {beyond[j]:.2e} rad beyond "
+                          f"its limits [{lo[j]:.4f}, {hi[j]:.4f}]")
+    return np.clip(q, lo, hi)
+
+
 def plan_joint_motion(q_start: np.ndarray, q_goal: np.ndarray, cfg: MotionConfig,
                       dt_s: float | None = None,
                       limits: JointLimits | None = None) -> JointTrajectory:
-    """Time-optimal jerk-limited joint motion from rest at q_start to rest at q_goal."""
+    """Time-optimal jerk-limited joint motion from rest at q_start to rest at q_goal.
+
+    q_start is usually measured: within ``cfg.measured_limit_tolerance_rad`` beyond a limit
+    it is planned from the limit (the first sample is then that close to the measurement).
+    """
     q_start, q_goal = _check_q(q_start, "q_start"), _check_q(q_goal, "q_goal")
     dt = _check_dt(dt_s, cfg)
     lim = JointLimits.panda(cfg) if limits is None else limits
+    q_start = measured_into_limits(q_start, lim, cfg.measured_limit_tolerance_rad)
     traj = _ruckig_rest_to_rest(q_start, q_goal, lim.velocity_rad_s, lim.acceleration_rad_s2,
                                 lim.jerk_rad_s3)
     t = _sample_times(traj.duration, dt)
@@ -299,13 +317,16 @@ def plan_vertical(solver: IKSolver, q_start: np.ndarray, x: float, y: float, z_f
         if not math.isfinite(v):
             raise PlanningError(f"plan_vertical: {name} must be finite, got {v!r}")
     kin = solver.cfg
+    lim = JointLimits.panda(cfg, solver.q_lower_rad, solver.q_upper_rad)
+    # q_start may be measured (a lift from where the arm stands): onto the limits, as in
+    # plan_joint_motion.
+    q_start = measured_into_limits(q_start, lim, cfg.measured_limit_tolerance_rad)
     p0, yaw0 = solver.fk(q_start)
     start_err = float(np.linalg.norm(p0 - [x, y, z_from]))
     if start_err > kin.position_tolerance_m or abs(wrap_angle(yaw0 - yaw)) > kin.yaw_tolerance_rad:
         raise PlanningError(f"plan_vertical: q_start is {start_err * 1e3:.2f} mm / "
                             f"{abs(wrap_angle(yaw0 - yaw)):.4f} rad away from the segment's start")
     length = abs(z_to - z_from)
-    lim = JointLimits.panda(cfg, solver.q_lower_rad, solver.q_upper_rad)
     if length == 0.0:
         traj = JointTrajectory(t_s=np.zeros(1), q_rad=q_start[None, :].copy(),
                                dq_rad_s=np.zeros((1, 7)), ddq_rad_s2=np.zeros((1, 7)), dt_s=dt)

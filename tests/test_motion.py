@@ -248,3 +248,27 @@ def test_any_belt_pick_is_planned_within_limits_or_refused_with_a_reason(solver,
         for q in traj.q_rad[::25]:
             p, _ = solver.fk(q)
             assert math.hypot(p[0] - x, p[1] - y) <= MOT.path_tolerance_m
+
+
+# --------------------------------------------------------------------------- measured starts
+def test_a_measured_start_just_past_a_limit_is_planned_from_the_limit():
+    """A simulated joint presses a hair into its limit: the plan starts on the limit and every
+    sample stays within the limits (the reproduction once died on exactly this)."""
+    cfg = CellConfig().motion
+    arm = load_panda_arm()
+    lim = JointLimits.panda(cfg, arm.q_lower_rad, arm.q_upper_rad)
+    q_start = Q_READY.copy()
+    q_start[1] = arm.q_lower_rad[1] - 1e-6
+    traj = plan_joint_motion(q_start, Q_READY, cfg, limits=lim)
+    assert traj.q_rad[0, 1] == arm.q_lower_rad[1]
+    assert limit_violations(traj, lim) == []
+
+
+def test_a_start_far_past_a_limit_is_refused_naming_the_joint():
+    cfg = CellConfig().motion
+    arm = load_panda_arm()
+    lim = JointLimits.panda(cfg, arm.q_lower_rad, arm.q_upper_rad)
+    q_start = Q_READY.copy()
+    q_start[1] = arm.q_lower_rad[1] - 10 * cfg.measured_limit_tolerance_rad
+    with pytest.raises(MotionError, match="joint 2 at .* beyond its limits"):
+        plan_joint_motion(q_start, Q_READY, cfg, limits=lim)
