@@ -106,7 +106,8 @@ def processing_margin_px(cfg: PerceptionConfig) -> int:
     return blur + erode + dilate + 1
 
 
-def _process_box(image: np.ndarray, cfg: PerceptionConfig) -> tuple[np.ndarray, int, int]:
+def _process_box(image: np.ndarray, cfg: PerceptionConfig,
+                 out: np.ndarray | None = None) -> tuple[np.ndarray, int, int]:
     """Binary image of the part of the frame that can hold objects, and its origin (u, v).
 
     The Gaussian blur averages with non-negative weights that sum to one, so a pixel can come
@@ -114,8 +115,10 @@ def _process_box(image: np.ndarray, cfg: PerceptionConfig) -> tuple[np.ndarray, 
     the bounding box of the ROI's pixels above the threshold, grown by the steps' reach, can
     become object: that box (at most the ROI's, grown) is all that is processed. Its borders
     see only pixels at or below the threshold, in the frame as in the box, which stay black.
+    With ``out`` (a black frame of the image's shape) the last step writes the box straight
+    into it, and the binary image returned is that view of ``out``. ``image`` must have
+    passed :func:`check_image`.
     """
-    check_image(image)
     h, w = image.shape
     u0, v0, u1, v1 = roi_box(image.shape, cfg)
     bright = (image[v0:v1, u0:u1] > cfg.threshold).view(np.uint8)
@@ -130,12 +133,13 @@ def _process_box(image: np.ndarray, cfg: PerceptionConfig) -> tuple[np.ndarray, 
     # Step 1: everything outside the ROI is black (the thesis's black rectangles).
     iu0, iv0, iu1, iv1 = max(bu0, u0), max(bv0, v0), min(bu1, u1), min(bv1, v1)
     work[iv0 - bv0:iv1 - bv0, iu0 - bu0:iu1 - bu0] = image[iv0:iv1, iu0:iu1]
-    binary = _binarise(work, cfg)
+    dst = None if out is None else out[bv0:bv1, bu0:bu1]
+    binary = _binarise_into(work, cfg, dst)
     return binary, bu0, bv0
 
 
 def _binarise(masked: np.ndarray, cfg: PerceptionConfig) -> np.ndarray:
-    """Steps 2-4 on an already masked image (shared with the full-frame reference)."""
+    """Steps 2-4 on an already masked image, step by step (the full-frame thesis reference)."""
     k = cfg.blur_kernel_px
     blurred = cv2.GaussianBlur(masked, (k, k), cfg.blur_sigma_px)
     _, binary = cv2.threshold(blurred, cfg.threshold, OBJECT_VALUE, cv2.THRESH_BINARY)
@@ -148,22 +152,41 @@ def _binarise(masked: np.ndarray, cfg: PerceptionConfig) -> np.ndarray:
     return binary
 
 
+def _binarise_into(masked: np.ndarray, cfg: PerceptionConfig,
+                   dst: np.ndarray | None) -> np.ndarray:
+    """:func:`_binarise` with fewer passes and copies, the same pixels.
+
+    The threshold runs in place on the blurred image. With the same kernel and iterations
+    both ways the erosions and dilations are one ``cv2.morphologyEx(MORPH_OPEN)`` call, which
+    is exactly those steps in that order. With ``dst`` (an array of ``masked``'s shape, e.g.
+    a view of a frame; OpenCV writes into a strided view in place) the last step writes
+    there and ``dst`` is returned.
+    """
+    k = cfg.blur_kernel_px
+    binary = cv2.GaussianBlur(masked, (k, k), cfg.blur_sigma_px)
+    cv2.threshold(binary, cfg.threshold, OBJECT_VALUE, cv2.THRESH_BINARY, dst=binary)
+    erode, dilate = cfg.erode_iterations, cfg.dilate_iterations
+    if erode and erode == dilate and cfg.erode_kernel_px == cfg.dilate_kernel_px:
+        kernel = np.ones((cfg.erode_kernel_px, cfg.erode_kernel_px), np.uint8)
+        return cv2.morphologyEx(binary, cv2.MORPH_OPEN, kernel, dst=dst, iterations=erode)
+    if erode:
+        kernel = np.ones((cfg.erode_kernel_px, cfg.erode_kernel_px), np.uint8)
+        binary = cv2.erode(binary, kernel, iterations=erode)
+    if dilate:
+        kernel = np.ones((cfg.dilate_kernel_px, cfg.dilate_kernel_px), np.uint8)
+        binary = cv2.dilate(binary, kernel, dst=dst, iterations=dilate)
+    if dst is not None and binary is not dst:
+        dst[...] = binary
+        binary = dst
+    return binary
+
+
 def preprocess(image: np.ndarray, cfg: PerceptionConfig) -> np.ndarray:
     """Steps 1-4: the full-frame binary occupancy image (uint8, 255 = object)."""
-    binary, bu0, bv0 = _process_box(image, cfg)
-    return _full_frame(binary, bu0, bv0, image.shape)
-
-
-def _full_frame(binary: np.ndarray, bu0: int, bv0: int, shape: tuple[int, int]) -> np.ndarray:
-    """The box's binary image placed in a black full frame.
-
-    Only the non-zero part of the box is copied: a fresh zero frame costs nothing until its
-    pages are written, so copying the box's black margins would be the slow part.
-    """
-    out = np.zeros(shape, np.uint8)
-    x, y, w, h = cv2.boundingRect(binary)  # of the non-zero pixels; (0, 0, 0, 0) if none
-    if w and h:
-        out[bv0 + y:bv0 + y + h, bu0 + x:bu0 + x + w] = binary[y:y + h, x:x + w]
+    check_image(image)
+    # A fresh black frame; the box's last step writes into it (no copy of the box).
+    out = np.zeros(image.shape, np.uint8)
+    _process_box(image, cfg, out)
     return out
 
 
@@ -223,11 +246,14 @@ def group_contours(contours: list[np.ndarray], hierarchy: np.ndarray | None,
 
 def detect(image: np.ndarray, cfg: PerceptionConfig) -> PerceptionResult:
     """The whole perception stage on one mono8 frame."""
-    binary, bu0, bv0 = _process_box(image, cfg)
-    # findContours reads its input only (OpenCV >= 3.2); offset gives full-frame coordinates.
+    check_image(image)
+    # A fresh black frame; the box's last step writes into it (no copy of the box).
+    occupancy = np.zeros(image.shape, np.uint8)
+    binary, bu0, bv0 = _process_box(image, cfg, occupancy)
+    # findContours reads its input only (OpenCV >= 3.2), a view of the occupancy here;
+    # offset gives full-frame coordinates.
     contours, hierarchy = cv2.findContours(binary, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_NONE,
                                            offset=(bu0, bv0))
     objects = group_contours(list(contours), hierarchy, cfg)
-    occupancy = _full_frame(binary, bu0, bv0, image.shape)
     target = objects[0].id if objects else None  # sorted by centroid u: leftmost first
     return PerceptionResult(objects=objects, target_id=target, occupancy=occupancy)
