@@ -13,6 +13,7 @@ os.environ.setdefault("MUJOCO_GL", "osmesa")
 from bt_grasp.behaviours.testing import belt_frame  # noqa: E402
 from bt_grasp.cli import main  # noqa: E402
 from bt_grasp.config import CellConfig  # noqa: E402
+from bt_grasp.errors import DriverError  # noqa: E402
 from bt_grasp.drivers.mock import ManualClock, MockArm, MockCamera, MockGripper, mock_cell  # noqa: E402
 from bt_grasp.records import RECORD_FIELDS  # noqa: E402
 from bt_grasp.trees.runner import run_session  # noqa: E402
@@ -81,6 +82,22 @@ class InterruptingClock(ManualClock):
             raise KeyboardInterrupt
 
 
+class FailingArmDriver(MockArm):
+    """A driver whose state read raises mid-motion (a broken connection, a driver bug)."""
+
+    def __init__(self, clock, fail_after_polls: int) -> None:
+        super().__init__(clock=clock)
+        self.polls_left = fail_after_polls
+
+    def poll(self):
+        status = super().poll()
+        if self.state().moving:
+            self.polls_left -= 1
+            if self.polls_left < 0:
+                raise DriverError("arm connection lost")
+        return status
+
+
 class FixedModel:
     def predict_proba_success(self, x_m, y_m, oz_rad):
         return 0.9
@@ -100,3 +117,15 @@ def test_ctrl_c_stops_the_arm_and_ends_the_session_cleanly():
     q = arm.state().q_rad
     clock.advance(5.0)
     np.testing.assert_array_equal(arm.state().q_rad, q)
+
+
+def test_an_error_raised_out_of_a_tick_propagates_with_the_arm_stopped():
+    cfg = CellConfig().with_section("consistency", required_count=3, max_frames=10)
+    clock = ManualClock()
+    img = belt_frame(cfg, [("box", (900, 1010), (60, 40), 20.0)])
+    arm = FailingArmDriver(clock, fail_after_polls=5)
+    cell = mock_cell(camera=MockCamera([img], clock=clock, repeat_last=True), arm=arm,
+                     gripper=MockGripper(clock=clock), clock=clock)
+    with pytest.raises(DriverError, match="arm connection lost"):
+        run_session(cell, cfg, picks=1, model=FixedModel())
+    assert arm.call_names()[-1] == "stop" and not arm.state().moving

@@ -197,6 +197,11 @@ def run_session(cell: Cell, cfg: CellConfig, *, picks: int, method: str = "novel
         bb.set(keys.CELL_STOP, True)
         halt(tree, cell)
         state.stopped = "interrupted (Ctrl-C): arm stopped"
+    except BaseException:
+        # An error raised out of a tick (a driver's, or a bug): it propagates, but never with
+        # the arm, the gripper or the belt still moving.
+        halt(tree, cell)
+        raise
     finally:
         if view is not None:
             view.draw(root, "final", force=True)
