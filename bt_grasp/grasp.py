@@ -670,10 +670,10 @@ def _distinct(mid: np.ndarray, angle: np.ndarray | float, other_mid: np.ndarray,
     dv = mid[..., 1, None] - other_mid[:, 1]
     far = du * du + dv * dv > cfg.distinct_center_px * cfg.distinct_center_px
     # |a - b| % pi for angles in [-pi, pi], without np.remainder (slow): the difference lies
-    # in [0, 2 pi], where x - pi is exact (Sterbenz) and equals fmod(x, pi) below 2 pi; the
-    # second step maps 2 pi (x - pi = pi) to fmod's 0.
+    # in [0, 2 pi], where x - pi is exact (Sterbenz) and equals fmod(x, pi) below 2 pi. At
+    # 2 pi this leaves pi where fmod gives 0, and min(x, pi - x) is 0 for both (pi - pi is
+    # exactly 0): the test below is the same without a second step.
     dang = np.abs(np.asarray(angle)[..., None] - other_angle)
-    dang = np.where(dang >= math.pi, dang - math.pi, dang)
     dang = np.where(dang >= math.pi, dang - math.pi, dang)
     turned = np.minimum(dang, math.pi - dang) > cfg.distinct_angle_deg * DEG_TO_RAD
     return far | turned
@@ -762,8 +762,9 @@ def _walk_candidates(table: PairTable, order: np.ndarray, cos1: np.ndarray, cos2
                 if len(chosen) + len(taken) == cfg.top_k:
                     break
         chosen += [keys[x] for x in taken]
-        chosen_mid = np.vstack([chosen_mid, mid[taken]])
-        chosen_ang = np.append(chosen_ang, ang[taken])
+        if taken:  # np.concatenate directly: vstack / append are Python wrappers around it
+            chosen_mid = np.concatenate((chosen_mid, mid.take(taken, axis=0)))
+            chosen_ang = np.concatenate((chosen_ang, ang.take(taken)))
         pending = pending[stop:]  # the first `stop` pairs are taken, blocked or like a taken one
         if covered and stop == len(cand):
             break
