@@ -66,6 +66,7 @@ import functools
 import math
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from bt_grasp.config import GraspConfig
@@ -166,6 +167,19 @@ def _chords(c: np.ndarray, k: int) -> np.ndarray:
     return c[(r + k) % n] - c[(r - k) % n]
 
 
+def _winding_sign_of(raw: np.ndarray, c: np.ndarray) -> float:
+    """:func:`_winding_sign` of ``c``, from ``raw`` (its source array) in one OpenCV call if can.
+
+    For an (N, 2) int32 contour ``cv2.contourArea(oriented=True)`` sums the same integer
+    cross products (each exact in double, the sum exact far below 2**53), half of the
+    shoelace sum below: the same sign, zero included.
+    """
+    if (type(raw) is np.ndarray and raw.dtype == np.int32 and raw.ndim == 2
+            and raw.shape[1] == 2 and raw.flags.c_contiguous):
+        return 1.0 if cv2.contourArea(raw, True) > 0 else -1.0
+    return _winding_sign(c)
+
+
 def _winding_sign(c: np.ndarray) -> float:
     """+1 or -1 so that (side tv, -side tu) points out of the contour's polygon.
 
@@ -221,7 +235,11 @@ def object_weights(obj: DetectedObject, cfg: GraspConfig) -> tuple[float, float,
 
 def contour_centre(outer_px: np.ndarray) -> tuple[tuple[float, float], float]:
     """Mean of the outer contour points and the largest point distance from it."""
-    p = _as_points(outer_px, "outer contour")
+    return _centre_radius(_as_points(outer_px, "outer contour"))
+
+
+def _centre_radius(p: np.ndarray) -> tuple[tuple[float, float], float]:
+    """:func:`contour_centre` of an (N, 2) float64 array (no checks, no copy)."""
     # p.mean(axis=0) with less overhead: the same sums (add.reduce), the same one division.
     su, sv = p.sum(axis=0).tolist()
     cu, cv = su / len(p), sv / len(p)
@@ -269,6 +287,7 @@ class PairTable:
 
 
 def _stack_contours(obj: DetectedObject, cfg: GraspConfig):
+    raws = (obj.outer_px, *obj.holes_px)
     contours = [_as_points(obj.outer_px, f"object {obj.id} outer contour")]
     contours += [_as_points(h, f"object {obj.id} hole {k}") for k, h in enumerate(obj.holes_px)]
     k = cfg.tangent_offset
@@ -276,14 +295,15 @@ def _stack_contours(obj: DetectedObject, cfg: GraspConfig):
         points = contours[0]
         label = np.zeros(len(points), np.int64)
         t = _chords(points, k)
-        side = _winding_sign(points)  # the same +-1 for every point
+        side = _winding_sign_of(raws[0], points)  # the same +-1 for every point
     else:
         lengths = [len(c) for c in contours]
         points = np.concatenate(contours)
         label = np.repeat(np.arange(len(contours)), lengths)
         t = np.concatenate([_chords(c, k) for c in contours])
         # Outer: interior on the left means (tv, -tu) points out; a hole: the other way.
-        signs = [_winding_sign(c) * (1.0 if n == 0 else -1.0) for n, c in enumerate(contours)]
+        signs = [_winding_sign_of(r, c) * (1.0 if n == 0 else -1.0)
+                 for n, (r, c) in enumerate(zip(raws, contours))]
         side = np.repeat(np.array(signs), lengths)
     tu, tv = t[:, 0], t[:, 1]
     theta = _theta_deg(tu, tv, cfg)
@@ -346,7 +366,7 @@ def _search(obj: DetectedObject, cfg: GraspConfig, cos_min: float | None):
     """
     points, label, theta, normals, n_contours = _stack_contours(obj, cfg)
     double = obj.kind == "double" and n_contours > 1
-    centre, rmax = contour_centre(points[:len(obj.outer_px)])
+    centre, rmax = _centre_radius(points[:len(obj.outer_px)])
     cu, cv = centre
     rot, ct, st = _rotations(cfg.rotations)
     ct, st = ct[:, None], st[:, None]
@@ -686,8 +706,9 @@ def _check_occupancy(occupancy: np.ndarray) -> None:
 
 def ranked_pairs(table: PairTable, among: np.ndarray | None = None) -> np.ndarray:
     """Pair indices (of ``among``, default all) best first, ties in search order."""
-    idx = np.arange(len(table.score)) if among is None else among
-    return idx.take(np.argsort(-table.score.take(idx), kind="stable"))
+    if among is None:
+        return np.argsort(-table.score, kind="stable")
+    return among.take(np.argsort(-table.score.take(among), kind="stable"))
 
 
 def _walk_candidates(table: PairTable, order: np.ndarray, cos1: np.ndarray, cos2: np.ndarray,
