@@ -238,10 +238,17 @@ def contour_centre(outer_px: np.ndarray) -> tuple[tuple[float, float], float]:
     return _centre_radius(_as_points(outer_px, "outer contour"))
 
 
-def _centre_radius(p: np.ndarray) -> tuple[tuple[float, float], float]:
-    """:func:`contour_centre` of an (N, 2) float64 array (no checks, no copy)."""
+def _centre_radius(p: np.ndarray, integral: bool = False) -> tuple[tuple[float, float], float]:
+    """:func:`contour_centre` of an (N, 2) float64 array (no checks, no copy).
+
+    ``integral``: the values are integers (pixels), so every summation order gives the same
+    exact sums and one ``cv2.sumElems`` call replaces NumPy's strided reduction.
+    """
     # p.mean(axis=0) with less overhead: the same sums (add.reduce), the same one division.
-    su, sv = p.sum(axis=0).tolist()
+    if integral and p.flags.c_contiguous:
+        su, sv = cv2.sumElems(p.reshape(-1, 1, 2))[:2]
+    else:
+        su, sv = p.sum(axis=0).tolist()
     cu, cv = su / len(p), sv / len(p)
     du, dv = p[:, 0] - cu, p[:, 1] - cv
     r = float(np.max(np.sqrt(du * du + dv * dv)))
@@ -366,7 +373,9 @@ def _search(obj: DetectedObject, cfg: GraspConfig, cos_min: float | None):
     """
     points, label, theta, normals, n_contours = _stack_contours(obj, cfg)
     double = obj.kind == "double" and n_contours > 1
-    centre, rmax = _centre_radius(points[:len(obj.outer_px)])
+    outer_raw = np.asarray(obj.outer_px)
+    centre, rmax = _centre_radius(points[:len(outer_raw)],
+                                  np.issubdtype(outer_raw.dtype, np.integer))
     cu, cv = centre
     rot, ct, st = _rotations(cfg.rotations)
     ct, st = ct[:, None], st[:, None]

@@ -194,9 +194,13 @@ def _point_mean(pts: np.ndarray) -> tuple[float, float]:
     """Mean (u, v) of integer points, as ``pts.mean(axis=0)`` gives it, with less overhead.
 
     The integer sums are exact and so is their float64 sum in ``mean``; either way the only
-    rounding is the one division.
+    rounding is the one division. OpenCV's contours (int32) are summed by ``cv2.sumElems``
+    (one call; in double, exact for pixel coordinates), other arrays by NumPy.
     """
-    su, sv = pts.sum(axis=0).tolist()
+    if pts.dtype == np.int32 and pts.flags.c_contiguous:
+        su, sv = cv2.sumElems(pts.reshape(-1, 1, 2))[:2]
+    else:
+        su, sv = pts.sum(axis=0).tolist()
     return su / len(pts), sv / len(pts)
 
 
