@@ -487,11 +487,14 @@ def _row_pairs(group: np.ndarray, qu: np.ndarray, flat: np.ndarray | None, cfg: 
     span = float(qu.max()) - qu_lo + cfg.max_width_px + 2.0
     key = group * span + (qu - qu_lo)
     order = np.argsort(key)
-    g, qs, sk = group[order], qu[order], key[order]
-    same_row = g[1:] == g[:-1]
-    wrong = (qs[1:] < qs[:-1]) | ((qs[1:] == qs[:-1]) & (order[1:] < order[:-1]))
+    g, qs, sk = group.take(order), qu.take(order), key.take(order)
     pidx_of = (lambda o: o if flat is None else flat.take(o))
-    if (same_row & wrong).any():
+    # Keys strictly increasing: no ties, and within a row a larger key means a larger rotated
+    # u (the key is a rounded, monotone function of it), so the order is the search order.
+    # Otherwise check it entry by entry.
+    if not (sk[1:] > sk[:-1]).all() and (
+            (g[1:] == g[:-1])
+            & ((qs[1:] < qs[:-1]) | ((qs[1:] == qs[:-1]) & (order[1:] < order[:-1])))).any():
         order = np.lexsort((qu, group))
         g, qs = group[order], qu[order]
         a, b = _pairs_within_groups(g)
