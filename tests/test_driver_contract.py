@@ -259,8 +259,10 @@ def _gripper_mock() -> Harness:
 
 def _gripper_serial() -> Harness:
     emu = GripperEmulator(speed_m_s=0.5).start()
-    cfg = RealConfig(serial_read_timeout_s=0.005, reply_timeout_s=0.05,
-                     taxel_stream_period_s=0.005, stale_timeout_s=0.5)
+    # Short timings, but a command gets 6 x 0.1 s before it counts as lost and the board 2 s
+    # before it counts as silent: far beyond the delays of a loaded machine.
+    cfg = RealConfig(serial_read_timeout_s=0.005, reply_timeout_s=0.1, command_retries=5,
+                     taxel_stream_period_s=0.005, stale_timeout_s=2.0)
     g = SerialGripper(cfg, GripperConfig(), port=emu.port)
     g.connect()
 

@@ -2,6 +2,7 @@
 
 Every wait is a bounded loop on a condition (WAIT_S), never a fixed sleep or a timed assert.
 """
+import dataclasses
 import os
 import struct
 import time
@@ -21,9 +22,12 @@ from bt_grasp.errors import DriverError
 WAIT_S = 3.0  # upper bound of every wait below (they end as soon as the condition holds)
 WIDTH_ATOL_M = 2e-5  # two wire units (0.01 mm)
 FORCE_ATOL_N = 7 * 1e-3  # one mN per taxel of quantisation
-# Short protocol timings so the fault tests finish quickly; the ratios are the defaults'.
-FAST = RealConfig(serial_read_timeout_s=0.005, reply_timeout_s=0.05, command_retries=2,
-                  taxel_stream_period_s=0.005, stale_timeout_s=0.5)
+# Short protocol timings so the tests finish quickly, yet a command still gets 6 x 0.1 s (the
+# defaults' 0.6 s) before it counts as lost and the board 2 s before it counts as silent: a
+# loaded machine delays a reply by tens of ms, not by these. A test that needs a timeout to
+# fire first makes it the shorter one by a wide factor, never by a few ms.
+FAST = RealConfig(serial_read_timeout_s=0.005, reply_timeout_s=0.1, command_retries=5,
+                  taxel_stream_period_s=0.005, stale_timeout_s=2.0)
 
 
 def wait_for(predicate, timeout_s: float = WAIT_S) -> bool:
@@ -168,9 +172,10 @@ def test_survives_garbage_on_the_line(emulator, gripper):
 
 
 def test_lost_and_corrupted_acks_are_resent_and_executed_once(emulator):
-    # A slow status stream, so that only the resend can bring the ACK in time.
-    cfg = RealConfig(serial_read_timeout_s=0.005, reply_timeout_s=0.03, command_retries=2,
-                     taxel_stream_period_s=0.5, stale_timeout_s=2.0)
+    # A slow status stream (12 reply timeouts), so that only the resend can bring the ACK
+    # before it; the resend's ACK then has 8 more reply timeouts (0.4 s) to come.
+    cfg = RealConfig(serial_read_timeout_s=0.005, reply_timeout_s=0.05, command_retries=8,
+                     taxel_stream_period_s=0.6, stale_timeout_s=3.0)
     g = SerialGripper(cfg, port=emulator.port)
     g.connect()
     try:
@@ -195,15 +200,21 @@ def test_lost_and_corrupted_acks_are_resent_and_executed_once(emulator):
 
 
 def test_late_acks_cause_a_resend_but_no_second_execution(emulator):
-    cfg = RealConfig(serial_read_timeout_s=0.005, reply_timeout_s=0.03, command_retries=3,
-                     taxel_stream_period_s=0.2, stale_timeout_s=3.0)
+    # The ACK is late by an event (held until the resend comes), not by a delay racing the
+    # reply timeout. The STATUS stream (1 s) is 20 reply timeouts slow, so it cannot stand in
+    # for the ACK before the resend; once the resend is in, the late ACK leaves at once and
+    # the driver still gives it 6 reply timeouts (0.3 s) before calling it lost.
+    cfg = RealConfig(serial_read_timeout_s=0.005, reply_timeout_s=0.05, command_retries=6,
+                     taxel_stream_period_s=1.0, stale_timeout_s=5.0)
     g = SerialGripper(cfg, port=emulator.port)
     g.connect()
     try:
-        emulator.reply_delay_s = 0.045  # later than reply_timeout_s, sooner than two of them
-        g.close(force_n=8.0, width_m=0.03)
+        emulator.late_replies(1)
+        g.close(force_n=8.0, width_m=0.08)
         assert wait_status(g, MotionStatus.SUCCEEDED, MotionStatus.FAILED) \
             is MotionStatus.SUCCEEDED
+        assert g.state().fault is None
+        assert emulator.late_acks_sent == 1  # the held ACK did arrive, after the resend
         assert emulator.duplicates >= 1
         assert [f.cmd for f in emulator.executed].count(gp.Cmd.CLOSE) == 1
     finally:
@@ -233,7 +244,10 @@ def test_silent_board_is_a_fault_until_it_talks_again(emulator, gripper):
     assert wait_for(lambda: "no valid frame" in (gripper.state().fault or ""))
     emulator.hang(False)
     assert wait_for(lambda: "no valid frame" not in (gripper.state().fault or ""))
-    assert gripper.state().fault == "no reply to CLOSE after 3 tries"  # until the next command
+    # Until the next command. The retries (0.6 s) run out long before the board counts as
+    # silent (2 s), so the CLOSE failed for good before the board came back.
+    tries = FAST.command_retries + 1
+    assert gripper.state().fault == f"no reply to CLOSE after {tries} tries"
     gripper.open()
     assert wait_status(gripper, MotionStatus.SUCCEEDED) is MotionStatus.SUCCEEDED
     assert gripper.state().fault is None
@@ -263,6 +277,30 @@ def test_board_fault_fails_the_motion_and_open_clears_it(emulator, gripper):
     gripper.open()
     assert wait_status(gripper, MotionStatus.SUCCEEDED) is MotionStatus.SUCCEEDED
     assert gripper.state().fault is None
+
+
+def test_a_command_refused_for_a_fault_keeps_the_fault_after_stop(emulator):
+    # A slow stream: the refusal's ACK comes long before any STATUS reporting the fault, and
+    # stop() (which forgets the motion and its failure) must not forget what the ACK said.
+    cfg = RealConfig(serial_read_timeout_s=0.005, reply_timeout_s=0.1, command_retries=5,
+                     taxel_stream_period_s=0.5, stale_timeout_s=3.0)
+    g = SerialGripper(cfg, port=emulator.port)
+    g.connect()
+    try:
+        emulator.set_fault(gp.FaultCode.MOTOR_OVERCURRENT)
+        g.close(force_n=10.0)
+        assert wait_status(g, MotionStatus.FAILED) is MotionStatus.FAILED
+        g.stop()
+        assert g.poll() is MotionStatus.FAILED
+        # Said by the ACK, or (had a STATUS come in between) by the board's report.
+        assert g.state().fault in ("board refused CLOSE: fault", "board fault: motor_overcurrent")
+        assert wait_for(lambda: g.state().fault == "board fault: motor_overcurrent")
+        g.open()
+        assert wait_status(g, MotionStatus.SUCCEEDED, MotionStatus.FAILED) \
+            is MotionStatus.SUCCEEDED
+        assert g.state().fault is None
+    finally:
+        g.disconnect()
 
 
 def test_board_that_does_not_close_is_seen_only_in_the_taxels(emulator, gripper):
@@ -305,7 +343,8 @@ def test_connect_to_a_silent_board_fails_with_a_reason():
     emu = GripperEmulator().start()
     try:
         emu.hang(True)
-        g = SerialGripper(FAST, port=emu.port)
+        # The board is silent for good here, so a short stale timeout only makes it quicker.
+        g = SerialGripper(dataclasses.replace(FAST, stale_timeout_s=0.3), port=emu.port)
         with pytest.raises(DriverError, match="no answer from the board"):
             g.connect()
     finally:

@@ -10,7 +10,10 @@ real driver through the faults a USB serial board shows:
 * ``inject_garbage(n)``: n random bytes (seeded) into the stream now, between frames;
 * ``drop_replies(n)``: the next n ACKs are not sent;
 * ``corrupt_replies(n)``: the next n frames of any kind go out with one byte flipped;
-* ``reply_delay_s``: every ACK leaves this late;
+* ``late_replies(n)``: each of the next n ACKs is held back until the host's next frame (the
+  command sent again after its reply timeout), then leaves ahead of that frame's own reply:
+  late by an event, not by a duration, so it is late whatever the machine's load;
+* ``reply_delay_s``: every ACK leaves this late (a latency, not a test of the resend);
 * ``hang(True)``: the board stops answering and streaming (a firmware hang), ``hang(False)``
   resumes;
 * ``set_fault(code)``: a board fault (state FAULT; OPEN clears it);
@@ -88,6 +91,8 @@ class GripperEmulator:
         self.no_close = False
         self.reply_delay_s = 0.0
         self._drop_acks = 0
+        self._late_acks = 0
+        self._held: bytes | None = None  # the late ACK held back
         self._corrupt = 0
         self._hung = False
         self.unplugged = False
@@ -95,6 +100,7 @@ class GripperEmulator:
         self.received: list[gp.Frame] = []
         self.executed: list[gp.Frame] = []  # the frames acted on (retransmissions are not)
         self.duplicates = 0
+        self.late_acks_sent = 0  # late ACKs that went out (after the host's next frame)
 
     # ----------------------------------------------------------------- lifecycle
     def start(self) -> "GripperEmulator":
@@ -137,6 +143,10 @@ class GripperEmulator:
     def drop_replies(self, n: int) -> None:
         with self._lock:
             self._drop_acks += n
+
+    def late_replies(self, n: int) -> None:
+        with self._lock:
+            self._late_acks += n
 
     def corrupt_replies(self, n: int) -> None:
         with self._lock:
@@ -183,11 +193,14 @@ class GripperEmulator:
                 return  # unplugged (fd closed under us)
             now = time.monotonic()
             with self._lock:
+                # The fingers move up to now under the commands they had, then the new ones
+                # act: a late wake-up must not run a just-received CLOSE for the time spent
+                # before it arrived (a STOP right behind it would find the fingers at the goal).
+                self._simulate(now - last)
+                last = now
                 if not self._hung:
                     for frame in self._decoder.feed(data):
                         self._handle(frame, now)
-                self._simulate(now - last)
-                last = now
                 if (not self._hung and self._stream_period_s > 0
                         and now >= self._next_stream_s):
                     self._next_stream_s = now + self._stream_period_s
@@ -220,8 +233,18 @@ class GripperEmulator:
         if self._drop_acks > 0:
             self._drop_acks -= 1
             return
-        self._queue(gp.encode_frame(frame.seq, gp.Resp.ACK, gp.ack_payload(frame.cmd, result)),
-                    now + self.reply_delay_s)
+        ack = gp.encode_frame(frame.seq, gp.Resp.ACK, gp.ack_payload(frame.cmd, result))
+        if self._late_acks > 0:
+            self._late_acks -= 1
+            self._held = ack
+            return
+        self._queue(ack, now + self.reply_delay_s)
+
+    def _release_held(self, now: float) -> None:
+        if self._held is not None:
+            self._queue(self._held, now + self.reply_delay_s)
+            self._held = None
+            self.late_acks_sent += 1
 
     def _status_frame(self, seq: int) -> bytes:
         taxels = self._taxels
@@ -233,6 +256,9 @@ class GripperEmulator:
 
     def _handle(self, frame: gp.Frame, now: float) -> None:
         self.received.append(frame)
+        # A late ACK leaves now: crossing the host's resend, or (never resent: the STATUS
+        # stream stood in for it) ahead of the reply to the next command. Late, never lost.
+        self._release_held(now)
         if self._last is not None and self._last[:2] == (frame.seq, frame.cmd):
             # A retransmission (our ACK was lost): answer again, do not execute twice.
             self.duplicates += 1

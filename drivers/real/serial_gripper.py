@@ -82,6 +82,10 @@ class SerialGripper:
         self._last_keepalive_s = 0.0
         self._unplugged: str | None = None
         self._stale: str | None = None
+        # The board answered a command with Result.FAULT and no STATUS has come since: the
+        # board is in fault even though no report says so yet. Kept apart from the motion so
+        # that stop() (which forgets the motion) does not forget the fault.
+        self._refused_fault: str | None = None
         self.frames_received = 0  # valid frames of any kind
         self.status_received = 0  # of which STATUS (streamed or asked for)
 
@@ -105,6 +109,7 @@ class SerialGripper:
         self._status = None
         self._unplugged = None
         self._stale = None
+        self._refused_fault = None
         self._last_rx_s = self._last_keepalive_s = self._now()
         self._running = True
         self._thread = threading.Thread(target=self._io_loop, name="serial-gripper", daemon=True)
@@ -202,6 +207,8 @@ class SerialGripper:
             # clears the board's fault; the next STATUS tells).
             if m is None or s.cmd_seq == m.seq:
                 return f"board fault: {s.fault.name.lower()}"
+        if m is None and self._refused_fault is not None:
+            return self._refused_fault
         if self._motion is not None and self._motion.failed is not None:
             return self._motion.failed
         return None
@@ -272,6 +279,9 @@ class SerialGripper:
             if frame.cmd == gp.Resp.STATUS:
                 self._status = gp.decode_status(frame.payload)
                 self.status_received += 1
+                # The line is FIFO: this report left the board after the refusal, so it tells
+                # whether the fault is still there.
+                self._refused_fault = None
                 self._pending.pop(frame.seq, None)  # a STATUS request's reply
                 m = self._motion
                 if m is not None and not m.acked and m.failed is None \
@@ -283,6 +293,10 @@ class SerialGripper:
                 cmd, result = gp.decode_ack(frame.payload)
                 p = self._pending.pop(frame.seq, None)
                 m = self._motion
+                if p is not None and result is gp.Result.FAULT:
+                    self._refused_fault = f"board refused {p.cmd.name}: fault"
+                elif p is not None and p.cmd is gp.Cmd.OPEN and result is gp.Result.OK:
+                    self._refused_fault = None  # OPEN is the board's reset
                 if p is not None and m is not None and m.seq == frame.seq:
                     if result is gp.Result.OK:
                         m.acked = True
