@@ -41,7 +41,11 @@ def wait_for(predicate, timeout_s: float = WAIT_S) -> bool:
 
 def wait_status(g: SerialGripper, *wanted: MotionStatus) -> MotionStatus:
     wait_for(lambda: g.poll() in wanted)
-    return g.poll()
+    status = g.poll()
+    if status not in wanted:  # pytest shows this on the failure: why, not only what
+        print(f"wait_status: {status.name} (wanted {[w.name for w in wanted]}), "
+              f"fault {g.state().fault!r}")
+    return status
 
 
 @pytest.fixture
@@ -141,7 +145,7 @@ def test_close_on_nothing_reaches_the_width_and_reads_no_pressure(emulator, grip
     wait_for(lambda: abs(gripper.state().width_m - 0.01) < WIDTH_ATOL_M)
     assert gripper.state().width_m == pytest.approx(0.01, abs=WIDTH_ATOL_M)
     assert np.all(gripper.state().taxels_n == 0)
-    (close,) = emulator.commands(gp.Cmd.CLOSE)
+    (close,) = [f for f in emulator.executed if f.cmd == gp.Cmd.CLOSE]
     assert gp.decode_close(close.payload) == pytest.approx((10.0, 0.01))
 
 
@@ -222,7 +226,8 @@ def test_late_acks_cause_a_resend_but_no_second_execution(emulator):
 
 
 def test_taxels_stream_without_being_asked(emulator, gripper):
-    (stream,) = emulator.commands(gp.Cmd.STREAM)
+    # Executed once (a slow ACK may have had the request sent again, with the same SEQ).
+    (stream,) = [f for f in emulator.executed if f.cmd == gp.Cmd.STREAM]
     assert gp.decode_stream(stream.payload) == pytest.approx(FAST.taxel_stream_period_s)
     n0 = gripper.frames_received
     assert wait_for(lambda: gripper.frames_received > n0 + 20)
