@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from bt_grasp.errors import ConfigError
+from bt_grasp.inputs import read_input_text
 
 
 def _require(ok: bool, key: str, message: str) -> None:
@@ -640,12 +641,7 @@ def load_config(path: str | Path | None) -> CellConfig:
     if path is None:
         return CellConfig()
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigError(f"{p}: no such config file") from None
-    except OSError as exc:
-        raise ConfigError(f"{p}: cannot read ({exc.strerror})") from None
+    text = read_input_text(p, "config file", ConfigError)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

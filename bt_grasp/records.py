@@ -30,6 +30,7 @@ from pathlib import Path
 from typing import Iterable
 
 from bt_grasp.errors import InputError
+from bt_grasp.inputs import read_input_text
 
 RECORD_FIELDS = ("time", "cell", "object", "area", "method", "calc_x", "calc_y", "calc_oz",
                  "predicted_probability", "outcome", "failure_cause")
@@ -171,15 +172,7 @@ def _check_text(path: Path, text: str) -> list[AttemptRecord]:
 
 
 def _read_text(path: Path) -> str:
-    try:
-        with open(path, "r", encoding="utf-8", newline="") as fh:
-            return fh.read()
-    except FileNotFoundError:
-        raise RecordError(f"{path}: no such records file") from None
-    except UnicodeDecodeError:
-        raise RecordError(f"{path}: not a records file (not UTF-8 text)") from None
-    except OSError as exc:
-        raise RecordError(f"{path}: cannot read ({exc.strerror})") from None
+    return read_input_text(path, "records file", RecordError, newline="")
 
 
 def read_records(path: str | Path) -> list[AttemptRecord]:

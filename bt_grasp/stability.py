@@ -35,6 +35,7 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 
 from bt_grasp.errors import InputError, PlanningError
+from bt_grasp.inputs import read_input_bytes
 
 FEATURES = ("calc_x", "calc_y", "calc_oz")
 MODEL_MAGIC = b"BTGRASP-STABILITY\n"
@@ -242,12 +243,7 @@ class StabilityModel:
 
 
 def _read_envelope(p: Path) -> tuple[dict[str, Any], bytes]:
-    try:
-        data = p.read_bytes()
-    except FileNotFoundError:
-        raise StabilityModelError(f"{p}: no such model file") from None
-    except OSError as exc:
-        raise StabilityModelError(f"{p}: cannot read ({exc.strerror})") from None
+    data = read_input_bytes(p, "model file", StabilityModelError)
     if not data.startswith(MODEL_MAGIC):
         raise StabilityModelError(f"{p}: not a bt-grasp stability model (train one with"
                                   " `bt-grasp train RECORDS.csv`)")

@@ -62,3 +62,10 @@ def test_parse_faults():
         parse_faults("slip=2")
     with pytest.raises(ConfigError, match="not NAME=P"):
         parse_faults("slip")
+
+
+def test_a_config_that_is_not_utf8_is_one_clear_error(tmp_path):
+    bad = tmp_path / "latin1.toml"
+    bad.write_bytes("[grasp]\n# r\xe9glage\n".encode("latin-1"))
+    with pytest.raises(ConfigError, match="latin1.toml: not UTF-8 text"):
+        load_config(bad)

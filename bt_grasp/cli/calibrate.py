@@ -16,6 +16,7 @@ from pathlib import Path
 
 from bt_grasp.config import dumps_toml, load_config
 from bt_grasp.errors import InputError
+from bt_grasp.inputs import read_input_text
 
 COLUMNS = ("u_px", "v_px", "x_m", "y_m")
 
@@ -34,12 +35,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def read_pairs(path: str | Path) -> tuple[list[tuple[float, float]], list[tuple[float, float]]]:
     """The pixel and base points of a PAIRS.csv; refuses a bad file naming the line."""
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(f"{p}: no such file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"{p}: cannot read ({getattr(exc, 'strerror', None) or exc})") from None
+    text = read_input_text(p, "file")
     rows = csv.DictReader(text.splitlines())
     if rows.fieldnames is None or any(c not in rows.fieldnames for c in COLUMNS):
         raise InputError(f"{p}: the header must name the columns {','.join(COLUMNS)}")

@@ -39,6 +39,7 @@ import numpy as np
 
 from bt_grasp.config import load_config
 from bt_grasp.errors import ConfigError, InputError
+from bt_grasp.inputs import read_input_bytes
 
 METHODS = ("novel", "baseline")
 
@@ -72,12 +73,7 @@ def read_mono8(path: str | Path) -> tuple[np.ndarray, str]:
     p = Path(path)
     if p.is_dir():
         raise InputError(f"{p}: is a directory, not an image file")
-    try:
-        data = p.read_bytes()
-    except FileNotFoundError:
-        raise InputError(f"{p}: no such file") from None
-    except OSError as exc:
-        raise InputError(f"{p}: cannot read ({exc.strerror})") from None
+    data = read_input_bytes(p, "file")
     if not data:
         raise InputError(f"{p}: empty file, not an image")
     img = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), cv2.IMREAD_UNCHANGED)
