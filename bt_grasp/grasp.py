@@ -64,6 +64,7 @@ from __future__ import annotations
 
 import functools
 import math
+import os
 from dataclasses import dataclass
 
 import cv2
@@ -71,9 +72,34 @@ import numpy as np
 
 from bt_grasp.config import GraspConfig
 from bt_grasp.errors import PlanningError
-from bt_grasp.perception import DetectedObject
+from bt_grasp.perception import DetectedObject, Occupancy
 
 METHOD = "novel"
+_KERNEL_COLUMNS = 12  # the C kernel's output columns (bt_grasp/_grasp_kernel.c)
+
+
+def _load_kernel():
+    """The compiled search (bt_grasp/_grasp_kernel.c), or None: then NumPy does the same work.
+
+    The extension is built by ``pip install``; where it could not be (no C compiler) the
+    package still works, slower. ``BT_GRASP_NO_KERNEL=1`` forces the NumPy code (to compare).
+    A stale build from an older source (another ABI number) is not used.
+    """
+    if os.environ.get("BT_GRASP_NO_KERNEL", "") not in ("", "0"):
+        return None
+    try:
+        from bt_grasp import _grasp_kernel
+    except ImportError:
+        return None
+    return _grasp_kernel if getattr(_grasp_kernel, "ABI", None) == 1 else None
+
+
+KERNEL = _load_kernel()
+
+
+def implementation() -> str:
+    """Which code runs the search: "C kernel" or "NumPy"."""
+    return "C kernel" if KERNEL is not None else "NumPy"
 RAD_TO_DEG = 180.0 / math.pi
 DEG_TO_RAD = math.pi / 180.0
 _WALK_WINDOW = 16  # pending pairs one round of the candidate walk looks at
@@ -378,6 +404,9 @@ def _search(obj: DetectedObject, cfg: GraspConfig, cos_min: float | None):
                                   np.issubdtype(outer_raw.dtype, np.integer))
     cu, cv = centre
     rot, ct, st = _rotations(cfg.rotations)
+    if KERNEL is not None:
+        return _search_compiled(points, label, theta, normals, n_contours, double, centre,
+                                rmax, obj, cfg, cos_min)
     ct, st = ct[:, None], st[:, None]
     du, dv = points[:, 0] - cu, points[:, 1] - cv
     # Same operation order as the literal loop, so both bin every point into the same row.
@@ -457,6 +486,39 @@ def _search(obj: DetectedObject, cfg: GraspConfig, cos_min: float | None):
                       rotation_deg=rot[g // height][a], d_px=d, slope=s, centre=c, width=w,
                       score=score, rows_total=rows_total, rows_skipped=rows_skipped,
                       eu_px=eu, ev_px=ev)
+    return table, cos1, cos2
+
+
+def _search_compiled(points, label, theta, normals, n_contours: int, double: bool,
+                     centre: tuple[float, float], rmax: float, obj: DetectedObject,
+                     cfg: GraspConfig, cos_min: float | None):
+    """:func:`_search` by the C kernel: the same pairs, in the same order, the same doubles.
+
+    The kernel loops over rotations, rows and pairs as the literal reference does, with each
+    expression in the NumPy code's evaluation order (see bt_grasp/_grasp_kernel.c).
+    """
+    rot, ct, st = _rotations(cfg.rotations)
+    lim = _facing_limit(cfg) if cos_min is not None else None
+    w1, w2, w3 = object_weights(obj, cfg)
+    du_lo = math.sqrt(max(cfg.min_width_px ** 2 - 1.0, 0.0)) - 1e-6
+    du_hi = cfg.max_width_px + 1e-6
+    params = (centre[0], centre[1], rmax, n_contours, int(double), cfg.max_points_per_row,
+              int(lim is not None), lim or 0.0, int(cos_min is not None),
+              0.0 if cos_min is None else cos_min, float(cfg.min_width_px),
+              float(cfg.max_width_px), du_lo, du_hi, w1, w2, w3)
+    buf, n, rows_total, rows_skipped = KERNEL.search(
+        np.ascontiguousarray(points), np.ascontiguousarray(label, dtype=np.int64),
+        np.ascontiguousarray(normals), np.ascontiguousarray(theta), ct, st, params)
+    ints = np.frombuffer(buf, np.int64).reshape(_KERNEL_COLUMNS, n)
+    cols = np.frombuffer(buf, np.float64).reshape(_KERNEL_COLUMNS, n)
+    i, j, r = ints[0], ints[1], ints[2]
+    d, s, c, w, score, eu, ev, cos1, cos2 = cols[3:]
+    table = PairTable(points=points, label=label, theta_deg=theta, normals=normals, i=i, j=j,
+                      rotation_deg=rot.take(r), d_px=d, slope=s, centre=c, width=w,
+                      score=score, rows_total=rows_total, rows_skipped=rows_skipped,
+                      eu_px=eu, ev_px=ev)
+    if cos_min is None:
+        return table, None, None
     return table, cos1, cos2
 
 
@@ -711,8 +773,9 @@ def _distinct(mid: np.ndarray, angle: np.ndarray | float, other_mid: np.ndarray,
     return far | turned
 
 
-def _check_occupancy(occupancy: np.ndarray) -> None:
-    if not isinstance(occupancy, np.ndarray) or occupancy.ndim != 2:
+def _check_occupancy(occupancy: np.ndarray | Occupancy) -> None:
+    box = occupancy.box if isinstance(occupancy, Occupancy) else occupancy
+    if not isinstance(box, np.ndarray) or box.ndim != 2:
         raise PlanningError("occupancy: expected a 2-D binary image")
 
 
@@ -804,6 +867,31 @@ def _walk_candidates(table: PairTable, order: np.ndarray, cos1: np.ndarray, cos2
     return chosen
 
 
+def _walk_compiled(table: PairTable, order: np.ndarray, cos1: np.ndarray, cos2: np.ndarray,
+                   occupancy: np.ndarray, cfg: GraspConfig) -> list[int]:
+    """:func:`_walk_candidates` by the C kernel: the plain walk, pads tested as :func:`pads_free`.
+
+    The closing directions' angles come from NumPy's arctan2 (as the NumPy walk takes them),
+    so the distinctness test sees the very same numbers.
+    """
+    if isinstance(occupancy, Occupancy):
+        box, (u0, v0), (h, w) = occupancy.box, occupancy.origin_px, occupancy.frame_shape
+    else:
+        box, (u0, v0), (h, w) = occupancy, (0, 0), occupancy.shape
+    if box.dtype not in (np.uint8, np.bool_):
+        box = (box != 0).view(np.uint8)
+    box = np.ascontiguousarray(box)
+    depth, across = _pad_axes(cfg.pad_depth_px, cfg.pad_length_px)
+    angle = np.arctan2(table.ev_px, table.eu_px)
+    return KERNEL.walk(
+        np.ascontiguousarray(order, dtype=np.int64), table.i, table.j, table.points,
+        table.eu_px, table.ev_px, table.d_px, np.ascontiguousarray(cos1),
+        np.ascontiguousarray(cos2), angle, box, depth, across,
+        (box.shape[0], box.shape[1], u0, v0, h, w, cfg.top_k, float(cfg.pad_clearance_px), cfg.pad_length_px / 2.0,
+         cfg.distinct_center_px * cfg.distinct_center_px,
+         cfg.distinct_angle_deg * DEG_TO_RAD))
+
+
 def _why_none(obj: DetectedObject, cos_min: float, cfg: GraspConfig) -> str:
     """Why no pair is feasible, for a person (the full search, run only in that case)."""
     table = search_pairs(obj, cfg)
@@ -823,8 +911,13 @@ def _why_none(obj: DetectedObject, cos_min: float, cfg: GraspConfig) -> str:
             f"pixels")
 
 
-def plan_grasp(obj: DetectedObject, occupancy: np.ndarray, cfg: GraspConfig) -> GraspPlan:
+def plan_grasp(obj: DetectedObject, occupancy: np.ndarray | Occupancy,
+               cfg: GraspConfig) -> GraspPlan:
     """The thesis's best grasp of ``obj`` among the physically feasible pairs, and runners-up.
+
+    ``occupancy``: the binary frame (every object's pixels, for the pad test), as a full-frame
+    array or as :class:`~bt_grasp.perception.Occupancy` (``PerceptionResult.occupancy_box``,
+    the cheaper: no frame is written out).
 
     The friction test runs on every pair at once, inside the search (points that cannot be a
     contact of a pair within the cone are dropped before pairs are formed, and only the
@@ -841,8 +934,13 @@ def plan_grasp(obj: DetectedObject, occupancy: np.ndarray, cfg: GraspConfig) -> 
     chosen: list[int] = []
     if len(table.score):
         order = ranked_pairs(table)
-        probe = _PadProbe(occupancy, table.points, cos_min, cfg)
-        chosen = _walk_candidates(table, order, cos1, cos2, probe, cfg)
+        if KERNEL is not None:
+            chosen = _walk_compiled(table, order, cos1, cos2, occupancy, cfg)
+        else:
+            if isinstance(occupancy, Occupancy):
+                occupancy = occupancy.full()
+            probe = _PadProbe(occupancy, table.points, cos_min, cfg)
+            chosen = _walk_candidates(table, order, cos1, cos2, probe, cfg)
     if not chosen:
         return GraspPlan(best=None, candidates=(), reason=_why_none(obj, cos_min, cfg))
     grasps = _make_grasps(table, chosen)

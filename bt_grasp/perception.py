@@ -28,6 +28,7 @@ are noise by the thesis's filter: they are not listed and do not change the kind
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import cv2
@@ -60,10 +61,38 @@ class DetectedObject:
 
 
 @dataclass(frozen=True, eq=False)
+class Occupancy:
+    """The full-frame binary image after the opening, kept as its processed box only.
+
+    Every object pixel lies in ``box`` (see :func:`_process_box`): the rest of the frame is
+    black by construction, so the frame need not be written out for the planner, which reads
+    pixels near the object only (writing a fresh 1936 x 1216 frame costs about as much as the
+    whole grasp search). :meth:`full` gives the frame.
+    """
+
+    box: np.ndarray  # uint8 (rows, cols), 255 = object
+    origin_px: tuple[int, int]  # (u, v) of box[0, 0] in the frame
+    frame_shape: tuple[int, int]  # (height, width) of the frame
+
+    def full(self) -> np.ndarray:
+        """The whole frame (a new uint8 array, 255 = object)."""
+        frame = np.zeros(self.frame_shape, np.uint8)
+        u0, v0 = self.origin_px
+        bh, bw = self.box.shape
+        frame[v0:v0 + bh, u0:u0 + bw] = self.box
+        return frame
+
+
+@dataclass(frozen=True, eq=False)
 class PerceptionResult:
     objects: tuple[DetectedObject, ...]  # sorted by centroid u (leftmost first)
     target_id: int | None  # the leftmost object; None when there is none
-    occupancy: np.ndarray  # full-frame uint8 binary (255 = object) after the opening
+    occupancy_box: Occupancy  # the binary image after the opening (what the planner reads)
+
+    @functools.cached_property
+    def occupancy(self) -> np.ndarray:
+        """Full-frame uint8 binary (255 = object) after the opening, written out on first use."""
+        return self.occupancy_box.full()
 
     def target(self) -> DetectedObject | None:
         if self.target_id is None:
@@ -251,13 +280,11 @@ def group_contours(contours: list[np.ndarray], hierarchy: np.ndarray | None,
 def detect(image: np.ndarray, cfg: PerceptionConfig) -> PerceptionResult:
     """The whole perception stage on one mono8 frame."""
     check_image(image)
-    # A fresh black frame; the box's last step writes into it (no copy of the box).
-    occupancy = np.zeros(image.shape, np.uint8)
-    binary, bu0, bv0 = _process_box(image, cfg, occupancy)
-    # findContours reads its input only (OpenCV >= 3.2), a view of the occupancy here;
-    # offset gives full-frame coordinates.
+    binary, bu0, bv0 = _process_box(image, cfg)
+    # findContours reads its input only (OpenCV >= 3.2); offset gives full-frame coordinates.
     contours, hierarchy = cv2.findContours(binary, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_NONE,
                                            offset=(bu0, bv0))
     objects = group_contours(list(contours), hierarchy, cfg)
     target = objects[0].id if objects else None  # sorted by centroid u: leftmost first
-    return PerceptionResult(objects=objects, target_id=target, occupancy=occupancy)
+    return PerceptionResult(objects=objects, target_id=target,
+                            occupancy_box=Occupancy(binary, (bu0, bv0), image.shape))

@@ -429,7 +429,9 @@ def test_the_plan_benchmark_runs_and_reports_every_row(capsys):
     assert bench_main(["plan", "--frames", "1", "--objects", "2", "--repeats", "1", "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
     assert set(report["rows"]) == {"literal loops, 9 rotations", "novel, 9 rotations",
-                                   "novel, 180 rotations", "novel thesis search only, 9"}
+                                   "novel, 180 rotations", "novel thesis search only, 9",
+                                   "novel, 9 rot., NumPy search"}
+    assert report["search_implementation"] == "C kernel"
     for row in report["rows"].values():
         assert row["total_ms"] == pytest.approx(row["detect_ms"] + row["plan_ms"])
     assert report["frame_shape"] == [1216, 1936]

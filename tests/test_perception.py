@@ -78,6 +78,30 @@ def test_detect_finds_the_same_objects_as_the_full_frame_reference(seed):
     assert [o.centroid_px for o in result.objects] == [o.centre for o in reference]
 
 
+@pytest.mark.parametrize("scene", ["belt", "edges", "dark"])
+def test_the_occupancy_box_holds_the_whole_binary_frame(scene):
+    # detect keeps only the processed box; written out it is the full-frame thesis pipeline.
+    if scene == "belt":
+        img = random_scene(4, n_objects=5, noise_std=4.0)
+    elif scene == "edges":
+        img = blank_frame()
+        u0, v0, w, h = CFG.roi_px
+        draw_disc(img, (u0 + 2, v0 + 40), 30)
+        draw_ring(img, (u0 + w - 5, v0 + h - 5), 40, 20)
+    else:
+        img = blank_frame()
+    result = detect(img, CFG)
+    box = result.occupancy_box
+    (bu, bv), (bh, bw) = box.origin_px, box.box.shape
+    assert box.frame_shape == img.shape and box.box.dtype == np.uint8
+    assert 0 <= bu and bu + bw <= img.shape[1] and 0 <= bv and bv + bh <= img.shape[0]
+    reference = literal_preprocess(img, CFG)
+    np.testing.assert_array_equal(box.full(), reference)
+    np.testing.assert_array_equal(result.occupancy, reference)
+    assert result.occupancy is result.occupancy  # written out once
+    assert np.count_nonzero(box.box) == np.count_nonzero(reference)
+
+
 def test_no_object_gives_an_empty_result():
     result = detect(add_noise(blank_frame(), 3.0, seed=1, salt_fraction=0.001), CFG)
     assert result.objects == ()

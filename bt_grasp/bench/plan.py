@@ -10,7 +10,9 @@ objects, plan the leftmost one. Timed, in this process and on the same frames:
   NumPy search over all rotations at once, plus the feasibility filter and top-k candidates,
   which the literal version does not do), at 9 and at 180 rotations;
 * ``novel thesis search only``: detect + :func:`bt_grasp.grasp.search_pairs` and its best
-  pair, i.e. exactly the literal version's work, for a like-for-like ratio.
+  pair, i.e. exactly the literal version's work, for a like-for-like ratio;
+* ``novel, 9 rot., NumPy search``: the first novel row with the compiled kernel switched off
+  (the NumPy code it replaced; the same results), when the kernel is built.
 
 Each figure is the median over frames of the best of ``--repeats`` runs of that frame, each
 runner's runs back to back after one untimed run (see :func:`_time_frames`); the ratio with
@@ -26,6 +28,7 @@ import time
 
 import numpy as np
 
+from bt_grasp import grasp
 from bt_grasp.config import CellConfig
 from bt_grasp.grasp import plan_grasp, search_pairs, thesis_best_index
 from bt_grasp.grasp_literal import literal_best, literal_detect
@@ -60,9 +63,19 @@ def _novel(img: np.ndarray, cfg: CellConfig):
     result = detect(img, cfg.perception)
     t1 = time.perf_counter()
     target = result.target()
-    plan = plan_grasp(target, result.occupancy, cfg.grasp) if target is not None else None
+    plan = plan_grasp(target, result.occupancy_box, cfg.grasp) if target is not None else None
     t2 = time.perf_counter()
     return (t1 - t0) * 1e3, (t2 - t1) * 1e3, plan
+
+
+def _novel_numpy(img: np.ndarray, cfg: CellConfig):
+    """:func:`_novel` with the NumPy search instead of the C kernel (the same results)."""
+    saved = grasp.KERNEL
+    grasp.KERNEL = None
+    try:
+        return _novel(img, cfg)
+    finally:
+        grasp.KERNEL = saved
 
 
 def _novel_thesis_only(img: np.ndarray, cfg: CellConfig):
@@ -151,21 +164,26 @@ def run(args: argparse.Namespace) -> int:
         "novel, 180 rotations": (_novel, cfg180),
         "novel thesis search only, 9": (_novel_thesis_only, cfg9),
     }
+    if grasp.KERNEL is not None:  # the same work without the compiled kernel, for the record
+        runners["novel, 9 rot., NumPy search"] = (_novel_numpy, cfg9)
     stats = _time_frames(frames, runners, args.repeats)
     # The same two at 9 rotations with the runs taking turns (each novel run after a literal
     # one, cold caches): printed beside, so the effect of the order is in plain sight.
     cold = _time_frames(frames, {k: runners[k] for k in list(runners)[:2]}, args.repeats,
                         interleave=True)
     (cold_lit, _), (cold_n9, _) = cold.values()
-    (lit, lit_out), (n9, n9_out), (n180, _), (thesis9, _) = stats.values()
+    (lit, lit_out), (n9, n9_out), (n180, _), (thesis9, _) = list(stats.values())[:4]
     # The same thesis answer: where the novel best is feasible-and-thesis-best, they agree.
     agree = sum(1 for a, b in zip(n9_out, lit_out)
                 if a is not None and a.best is not None and b is not None
                 and (a.best.p1_px, a.best.p2_px) == (b.p1, b.p2))
     rows = [("literal loops, 9 rotations", lit), ("novel, 9 rotations", n9),
             ("novel, 180 rotations", n180), ("novel thesis search only, 9", thesis9)]
+    if "novel, 9 rot., NumPy search" in stats:
+        rows.append(("novel, 9 rot., NumPy search", stats["novel, 9 rot., NumPy search"][0]))
     report = {
         "frames": args.frames, "objects_per_frame": args.objects, "repeats": args.repeats,
+        "search_implementation": grasp.implementation(),
         "frame_shape": list(frames[0].shape),
         "rows": {name: {**r, "speedup_vs_literal_9": lit["total_ms"] / r["total_ms"],
                         "plan_speedup_vs_literal_9": lit["plan_ms"] / r["plan_ms"]}
@@ -185,7 +203,8 @@ def run(args: argparse.Namespace) -> int:
         return 0
     print(f"perception + planning of the leftmost object, {args.frames} frames "
           f"{frames[0].shape[1]} x {frames[0].shape[0]} mono8, {args.objects} objects each "
-          f"(median over frames of the best of {args.repeats} runs)")
+          f"(median over frames of the best of {args.repeats} runs; search: "
+          f"{grasp.implementation()})")
     print(f"{'':28} {'detect ms':>10} {'plan ms':>9} {'total ms':>9} {'worst ms':>9} "
           f"{'speed-up':>9} {'plan only':>10}")
     for name, r in rows:

@@ -1,0 +1,463 @@
+/* The grasp search's two hot loops in C: bt_grasp.grasp's NumPy code, operation for operation.
+ *
+ * search(): the thesis's search with the friction-cone filter (bt_grasp.grasp._search):
+ *   rotate, bin into rows, the per-contour row filter, the facing filter, sort each row by
+ *   rotated u (ties in point order), every pair of a row whose rotated-u gap can hold a
+ *   width, the kind's contour rule, the width range, the cone, and the three terms.
+ * walk(): the plain candidate walk (bt_grasp.grasp._walk_candidates): pairs best first, a pair
+ *   is taken when it is distinct from every pair taken before and both finger pads are free.
+ *
+ * Why C: after two NumPy passes the search was bound by NumPy's per-call overhead (about a
+ * microsecond per call, dozens of calls per object), not by arithmetic.
+ *
+ * Every floating-point expression is written in the order NumPy evaluates the Python one
+ * (a + b * c - d * e is (a + (b * c)) - (d * e)), and the module is compiled with
+ * -ffp-contract=off (no fused multiply-add), so each value is the same double, bit for bit,
+ * as the NumPy code's: tests/test_grasp_kernel.py compares the two on many scenes.
+ * Transcendental functions (the tangent angles, atan2 of the closing directions) stay in NumPy
+ * and come in as arrays.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define KERNEL_ABI 1
+#define N_COLUMNS 12 /* i, j, rotation index (int64); d, slope, centre, width, score, eu, ev,
+                        cos1, cos2 (float64) */
+
+typedef struct {
+    int64_t row;
+    double qu;
+    int64_t point;
+    int side; /* 1: the normal faces along the row direction (a p2), 0: against it (a p1) */
+} Entry;
+
+typedef struct {
+    int64_t i, j, r;
+    double d, slope, centre, width, score, eu, ev, cos1, cos2;
+} Pair;
+
+typedef struct {
+    Pair *data;
+    Py_ssize_t n, cap;
+} PairVec;
+
+static int push_pair(PairVec *v, const Pair *p) {
+    if (v->n == v->cap) {
+        Py_ssize_t cap = v->cap ? 2 * v->cap : 1024;
+        Pair *d = (Pair *)realloc(v->data, (size_t)cap * sizeof(Pair));
+        if (!d) return -1;
+        v->data = d;
+        v->cap = cap;
+    }
+    v->data[v->n++] = *p;
+    return 0;
+}
+
+/* (row, rotated u, point): the search order within a rotation, NumPy's lexsort((qu, group))
+ * with ties of qu in entry order. -0.0 and 0.0 compare equal, as in NumPy's sort. */
+static int cmp_entry(const void *pa, const void *pb) {
+    const Entry *a = (const Entry *)pa, *b = (const Entry *)pb;
+    if (a->row != b->row) return a->row < b->row ? -1 : 1;
+    if (a->qu < b->qu) return -1;
+    if (a->qu > b->qu) return 1;
+    return (a->point > b->point) - (a->point < b->point);
+}
+
+typedef struct {
+    Py_buffer points, label, normals, theta, ct, st;
+} SearchBuffers;
+
+static int check_len(Py_buffer *b, Py_ssize_t n, const char *what) {
+    if (b->len != n) {
+        PyErr_Format(PyExc_ValueError, "_grasp_kernel: %s has %zd bytes, expected %zd", what,
+                     b->len, n);
+        return -1;
+    }
+    return 0;
+}
+
+static PyObject *search(PyObject *Py_UNUSED(self), PyObject *args) {
+    SearchBuffers B;
+    double cu, cv, rmax, facing_lim, cos_min, min_w, max_w, du_lo, du_hi, w1, w2, w3;
+    int n_contours, double_kind, max_pp, use_facing, use_cone;
+    memset(&B, 0, sizeof(B));
+    if (!PyArg_ParseTuple(args, "y*y*y*y*y*y*(dddiiiididddddddd):search", &B.points, &B.label,
+                          &B.normals, &B.theta, &B.ct, &B.st, &cu, &cv, &rmax, &n_contours,
+                          &double_kind, &max_pp, &use_facing, &facing_lim, &use_cone, &cos_min,
+                          &min_w, &max_w, &du_lo, &du_hi, &w1, &w2, &w3))
+        return NULL;
+    PyObject *result = NULL;
+    Entry *entries = NULL;
+    int64_t *counts = NULL, *rowvals = NULL;
+    Entry *sorted = NULL;
+    Py_ssize_t *row_start = NULL;
+    PairVec pairs = {NULL, 0, 0};
+    Py_ssize_t m = B.theta.len / (Py_ssize_t)sizeof(double);
+    Py_ssize_t n_rot = B.ct.len / (Py_ssize_t)sizeof(double);
+    if (check_len(&B.points, 2 * m * (Py_ssize_t)sizeof(double), "points") ||
+        check_len(&B.normals, 2 * m * (Py_ssize_t)sizeof(double), "normals") ||
+        check_len(&B.label, m * (Py_ssize_t)sizeof(int64_t), "label") ||
+        check_len(&B.st, n_rot * (Py_ssize_t)sizeof(double), "st"))
+        goto done;
+    if (n_contours < 1) n_contours = 1;
+    const double *pts = (const double *)B.points.buf;
+    const int64_t *label = (const int64_t *)B.label.buf;
+    const double *nrm = (const double *)B.normals.buf;
+    const double *theta = (const double *)B.theta.buf;
+    const double *ctv = (const double *)B.ct.buf, *stv = (const double *)B.st.buf;
+    int64_t rows_total = 0, rows_skipped = 0;
+
+    entries = (Entry *)malloc((size_t)(m ? m : 1) * sizeof(Entry));
+    sorted = (Entry *)malloc((size_t)(m ? m : 1) * sizeof(Entry));
+    rowvals = (int64_t *)malloc((size_t)(m ? m : 1) * sizeof(int64_t));
+    if (!entries || !sorted || !rowvals) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    Py_ssize_t counts_cap = 0, row_cap = 0;
+    for (Py_ssize_t r = 0; r < n_rot && m > 0; r++) {
+        const double c = ctv[r], s = stv[r];
+        int64_t lo = INT64_MAX, hi = INT64_MIN;
+        for (Py_ssize_t p = 0; p < m; p++) {
+            const double du = pts[2 * p] - cu, dv = pts[2 * p + 1] - cv;
+            /* qu = cu + ct * du - st * dv; row = floor(cv + st * du + ct * dv + 0.5) */
+            entries[p].qu = (cu + c * du) - s * dv;
+            const int64_t row = (int64_t)floor(((cv + s * du) + c * dv) + 0.5);
+            rowvals[p] = row;
+            if (row < lo) lo = row;
+            if (row > hi) hi = row;
+        }
+        /* The row filter: each (row, contour) of this rotation counted. */
+        const Py_ssize_t height = (Py_ssize_t)(hi - lo + 1);
+        const Py_ssize_t need = height * n_contours;
+        if (height + 1 > row_cap) {
+            Py_ssize_t *rs = (Py_ssize_t *)realloc(row_start, (size_t)(height + 1) * sizeof(Py_ssize_t));
+            if (!rs) {
+                PyErr_NoMemory();
+                goto done;
+            }
+            row_start = rs;
+            row_cap = height + 1;
+        }
+        if (need > counts_cap) {
+            int64_t *cts = (int64_t *)realloc(counts, (size_t)need * sizeof(int64_t));
+            if (!cts) {
+                PyErr_NoMemory();
+                goto done;
+            }
+            counts = cts;
+            counts_cap = need;
+        }
+        memset(counts, 0, (size_t)need * sizeof(int64_t));
+        for (Py_ssize_t p = 0; p < m; p++) {
+            const int64_t lab = n_contours > 1 ? label[p] : 0;
+            counts[(rowvals[p] - lo) * n_contours + lab]++;
+        }
+        for (Py_ssize_t g = 0; g < height; g++) {
+            int any = 0, skip = 0;
+            for (int k = 0; k < n_contours; k++) {
+                const int64_t n = counts[g * n_contours + k];
+                if (n) any = 1;
+                if (n > max_pp) skip = 1;
+            }
+            rows_total += any;
+            rows_skipped += skip;
+        }
+        Py_ssize_t n_kept = 0;
+        for (Py_ssize_t p = 0; p < m; p++) {
+            const int64_t lab = n_contours > 1 ? label[p] : 0;
+            if (counts[(rowvals[p] - lo) * n_contours + lab] > max_pp) continue;
+            int side = 0;
+            if (use_facing) {
+                /* along = n . row direction = nu * ct - nv * st */
+                const double along = nrm[2 * p] * c - nrm[2 * p + 1] * s;
+                if (!(fabs(along) >= facing_lim)) continue;
+                side = along > 0.0;
+            }
+            Entry e;
+            e.row = rowvals[p];
+            e.qu = entries[p].qu;
+            e.point = p;
+            e.side = side;
+            entries[n_kept++] = e; /* n_kept <= p: nothing unread is overwritten */
+        }
+        /* Into the search order: a counting sort by row (stable: point order kept), then an
+         * insertion sort of each row by rotated u (stable: ties stay in point order). Rows
+         * are short (the row filter), where this is several times faster than qsort. */
+        memset(row_start, 0, (size_t)(height + 1) * sizeof(Py_ssize_t));
+        for (Py_ssize_t e = 0; e < n_kept; e++) row_start[entries[e].row - lo + 1]++;
+        for (Py_ssize_t g = 0; g < height; g++) row_start[g + 1] += row_start[g];
+        for (Py_ssize_t e = 0; e < n_kept; e++) {
+            const Py_ssize_t g = (Py_ssize_t)(entries[e].row - lo);
+            sorted[row_start[g]++] = entries[e];
+        }
+        for (Py_ssize_t e = 1; e < n_kept; e++) {
+            const Entry cur = sorted[e];
+            Py_ssize_t x = e;
+            while (x > 0 && cmp_entry(&sorted[x - 1], &cur) > 0) {
+                sorted[x] = sorted[x - 1];
+                x--;
+            }
+            sorted[x] = cur;
+        }
+        Entry *const ent = sorted;
+        Py_ssize_t g0 = 0;
+        while (g0 < n_kept) {
+            Py_ssize_t g1 = g0 + 1;
+            while (g1 < n_kept && ent[g1].row == ent[g0].row) g1++;
+            for (Py_ssize_t a = g0; a < g1; a++) {
+                const Entry *ea = &ent[a];
+                if (use_facing && ea->side) continue; /* p1 must face against the row */
+                for (Py_ssize_t b = a + 1; b < g1; b++) {
+                    const Entry *eb = &ent[b];
+                    const double gap = eb->qu - ea->qu;
+                    if (gap > du_hi) break; /* sorted by qu: every later gap is larger */
+                    if (!(gap > du_lo)) continue;
+                    if (use_facing && !eb->side) continue; /* p2 must face along it */
+                    const int64_t i = ea->point, j = eb->point;
+                    if (n_contours > 1) {
+                        const int outer_i = label[i] == 0, outer_j = label[j] == 0;
+                        if (double_kind ? (outer_i == outer_j) : !(outer_i && outer_j)) continue;
+                    }
+                    const double p1u = pts[2 * i], p1v = pts[2 * i + 1];
+                    const double p2u = pts[2 * j], p2v = pts[2 * j + 1];
+                    const double eu = p2u - p1u, ev = p2v - p1v;
+                    const double d = sqrt(eu * eu + ev * ev);
+                    if (!(d >= min_w && d <= max_w)) continue;
+                    Pair pr;
+                    pr.cos1 = pr.cos2 = 0.0;
+                    if (use_cone) {
+                        const double eun = eu / d, evn = ev / d;
+                        pr.cos1 = -(nrm[2 * i] * eun + nrm[2 * i + 1] * evn);
+                        pr.cos2 = nrm[2 * j] * eun + nrm[2 * j + 1] * evn;
+                        if (!(pr.cos1 >= cos_min && pr.cos2 >= cos_min)) continue;
+                    }
+                    /* slope: x = theta2 - theta1, delta = x + 360 if x < 0 */
+                    const double x = theta[j] - theta[i];
+                    const double delta = x < 0.0 ? x + 360.0 : x;
+                    pr.slope = 1.0 - fabs(delta - 180.0) / 180.0;
+                    const double mu = (p1u + p2u) / 2.0, mv = (p1v + p2v) / 2.0;
+                    const double cdu = mu - cu, cdv = mv - cv;
+                    pr.centre = 1.0 - sqrt(cdu * cdu + cdv * cdv) / rmax;
+                    pr.width = 1.0 - d / max_w;
+                    pr.score = (w1 * pr.slope + w2 * pr.centre) + w3 * pr.width;
+                    pr.i = i;
+                    pr.j = j;
+                    pr.r = r;
+                    pr.d = d;
+                    pr.eu = eu;
+                    pr.ev = ev;
+                    if (push_pair(&pairs, &pr)) {
+                        PyErr_NoMemory();
+                        goto done;
+                    }
+                }
+            }
+            g0 = g1;
+        }
+    }
+    {
+        const Py_ssize_t n = pairs.n;
+        PyObject *buf = PyByteArray_FromStringAndSize(NULL, N_COLUMNS * n * 8);
+        if (!buf) goto done;
+        char *base = PyByteArray_AS_STRING(buf);
+        int64_t *ci = (int64_t *)base, *cj = ci + n, *cr = cj + n;
+        double *cd = (double *)(cr + n);
+        double *cs = cd + n, *cc = cs + n, *cw = cc + n, *csc = cw + n, *ceu = csc + n,
+               *cev = ceu + n, *c1 = cev + n, *c2 = c1 + n;
+        for (Py_ssize_t k = 0; k < n; k++) {
+            const Pair *p = &pairs.data[k];
+            ci[k] = p->i;
+            cj[k] = p->j;
+            cr[k] = p->r;
+            cd[k] = p->d;
+            cs[k] = p->slope;
+            cc[k] = p->centre;
+            cw[k] = p->width;
+            csc[k] = p->score;
+            ceu[k] = p->eu;
+            cev[k] = p->ev;
+            c1[k] = p->cos1;
+            c2[k] = p->cos2;
+        }
+        result = Py_BuildValue("(NnLL)", buf, n, (long long)rows_total, (long long)rows_skipped);
+    }
+done:
+    free(entries);
+    free(sorted);
+    free(row_start);
+    free(rowvals);
+    free(counts);
+    free(pairs.data);
+    PyBuffer_Release(&B.points);
+    PyBuffer_Release(&B.label);
+    PyBuffer_Release(&B.normals);
+    PyBuffer_Release(&B.theta);
+    PyBuffer_Release(&B.ct);
+    PyBuffer_Release(&B.st);
+    return result;
+}
+
+/* The binary frame, stored as the box that holds all its non-zero pixels. */
+typedef struct {
+    const unsigned char *box;
+    Py_ssize_t box_h, box_w, u0, v0; /* box size and its origin in the frame */
+    Py_ssize_t h, w;                 /* the frame */
+} Occupancy;
+
+/* Is the pad box beyond contact (cu, cv), outward (ou, ov), starting at start, free? The
+ * samples of bt_grasp.grasp._pad_pixels: u = floor((cu + ou * depth) - ov * a + 0.5),
+ * v = floor((cv + ov * depth) + ou * a + 0.5), depth = start + dd[k]; a pixel outside the
+ * frame is free, and so is one outside the box (black there). */
+static int pad_free(double cu, double cv, double ou, double ov, double start,
+                    const double *dd, Py_ssize_t n_dd, const double *aa, Py_ssize_t n_aa,
+                    const Occupancy *occ) {
+    for (Py_ssize_t k = 0; k < n_dd; k++) {
+        const double depth = start + dd[k];
+        const double bu = cu + ou * depth, bv = cv + ov * depth;
+        for (Py_ssize_t l = 0; l < n_aa; l++) {
+            const double iu = floor((bu - ov * aa[l]) + 0.5);
+            const double iv = floor((bv + ou * aa[l]) + 0.5);
+            if (iu < 0.0 || iv < 0.0 || iu >= (double)occ->w || iv >= (double)occ->h) continue;
+            const Py_ssize_t x = (Py_ssize_t)iu - occ->u0, y = (Py_ssize_t)iv - occ->v0;
+            if (x < 0 || y < 0 || x >= occ->box_w || y >= occ->box_h) continue;
+            if (occ->box[y * occ->box_w + x]) return 0;
+        }
+    }
+    return 1;
+}
+
+/* pad_start_px: clearance + half_length * tan(tilt), tan from the contact's cosine. */
+static double pad_start(double cos_tilt, double clearance, double half_length) {
+    double c = cos_tilt > 1e-9 ? cos_tilt : 1e-9; /* np.maximum(x, 1e-9) */
+    c = c < 1.0 ? c : 1.0;
+    double s = 1.0 - c * c;
+    s = s > 0.0 ? s : 0.0;
+    return clearance + half_length * (sqrt(s) / c);
+}
+
+static PyObject *walk(PyObject *Py_UNUSED(self), PyObject *args) {
+    Py_buffer order, bi, bj, bpts, beu, bev, bd, bc1, bc2, bang, bocc, bdd, baa;
+    Occupancy occ;
+    int top_k;
+    double clearance, half_length, dist_c2, dist_ang;
+    if (!PyArg_ParseTuple(args, "y*y*y*y*y*y*y*y*y*y*y*y*y*(nnnnnnidddd):walk", &order, &bi,
+                          &bj, &bpts, &beu, &bev, &bd, &bc1, &bc2, &bang, &bocc, &bdd, &baa,
+                          &occ.box_h, &occ.box_w, &occ.u0, &occ.v0, &occ.h, &occ.w, &top_k, &clearance, &half_length, &dist_c2, &dist_ang))
+        return NULL;
+    PyObject *result = NULL;
+    int64_t *chosen = NULL;
+    double *cmu = NULL;
+    const Py_ssize_t n_order = order.len / 8, n_pairs = bd.len / 8;
+    if (occ.box_h < 0 || occ.box_w < 0 || bocc.len != occ.box_h * occ.box_w) {
+        PyErr_SetString(PyExc_ValueError, "_grasp_kernel.walk: occupancy box is not rows x cols bytes");
+        goto done;
+    }
+    occ.box = (const unsigned char *)bocc.buf;
+    {
+        const int64_t *ord = (const int64_t *)order.buf;
+        const int64_t *I = (const int64_t *)bi.buf, *J = (const int64_t *)bj.buf;
+        const double *pts = (const double *)bpts.buf;
+        const double *EU = (const double *)beu.buf, *EV = (const double *)bev.buf;
+        const double *D = (const double *)bd.buf, *C1 = (const double *)bc1.buf,
+                     *C2 = (const double *)bc2.buf, *ANG = (const double *)bang.buf;
+        const double *dd = (const double *)bdd.buf, *aa = (const double *)baa.buf;
+        const Py_ssize_t n_dd = bdd.len / 8, n_aa = baa.len / 8;
+        const double pi = 3.141592653589793; /* math.pi */
+        if (top_k < 0) top_k = 0;
+        const Py_ssize_t cap = top_k < n_order ? top_k : n_order;
+        chosen = (int64_t *)malloc((size_t)(cap ? cap : 1) * sizeof(int64_t));
+        cmu = (double *)malloc((size_t)(cap ? cap : 1) * 3 * sizeof(double));
+        if (!chosen || !cmu) {
+            PyErr_NoMemory();
+            goto done;
+        }
+        double *cmv = cmu + cap, *cang = cmv + cap;
+        Py_ssize_t n_chosen = 0;
+        for (Py_ssize_t t = 0; t < n_order && n_chosen < top_k; t++) {
+            const int64_t k = ord[t];
+            if (k < 0 || k >= n_pairs) {
+                PyErr_SetString(PyExc_IndexError, "_grasp_kernel.walk: pair index out of range");
+                goto done;
+            }
+            const double p1u = pts[2 * I[k]], p1v = pts[2 * I[k] + 1];
+            const double p2u = pts[2 * J[k]], p2v = pts[2 * J[k] + 1];
+            const double mu = (p1u + p2u) / 2.0, mv = (p1v + p2v) / 2.0, ang = ANG[k];
+            int distinct = 1;
+            for (Py_ssize_t c = 0; c < n_chosen && distinct; c++) {
+                const double du = mu - cmu[c], dv = mv - cmv[c];
+                const int far = du * du + dv * dv > dist_c2;
+                double dang = fabs(ang - cang[c]);
+                if (dang >= pi) dang = dang - pi;
+                const double turned = dang < pi - dang ? dang : pi - dang; /* np.minimum */
+                distinct = far || turned > dist_ang;
+            }
+            if (!distinct) continue;
+            const double eun = EU[k] / D[k], evn = EV[k] / D[k];
+            if (!pad_free(p1u, p1v, -eun, -evn, pad_start(C1[k], clearance, half_length), dd,
+                          n_dd, aa, n_aa, &occ))
+                continue;
+            if (!pad_free(p2u, p2v, eun, evn, pad_start(C2[k], clearance, half_length), dd,
+                          n_dd, aa, n_aa, &occ))
+                continue;
+            chosen[n_chosen] = k;
+            cmu[n_chosen] = mu;
+            cmv[n_chosen] = mv;
+            cang[n_chosen] = ang;
+            n_chosen++;
+        }
+        result = PyList_New(n_chosen);
+        if (!result) goto done;
+        for (Py_ssize_t c = 0; c < n_chosen; c++) {
+            PyObject *v = PyLong_FromLongLong((long long)chosen[c]);
+            if (!v) {
+                Py_CLEAR(result);
+                goto done;
+            }
+            PyList_SET_ITEM(result, c, v);
+        }
+    }
+done:
+    free(chosen);
+    free(cmu);
+    PyBuffer_Release(&order);
+    PyBuffer_Release(&bi);
+    PyBuffer_Release(&bj);
+    PyBuffer_Release(&bpts);
+    PyBuffer_Release(&beu);
+    PyBuffer_Release(&bev);
+    PyBuffer_Release(&bd);
+    PyBuffer_Release(&bc1);
+    PyBuffer_Release(&bc2);
+    PyBuffer_Release(&bang);
+    PyBuffer_Release(&bocc);
+    PyBuffer_Release(&bdd);
+    PyBuffer_Release(&baa);
+    return result;
+}
+
+static PyMethodDef methods[] = {
+    {"search", search, METH_VARARGS,
+     "search(points, label, normals, theta, ct, st, params) -> (columns, n, rows_total, "
+     "rows_skipped)"},
+    {"walk", walk, METH_VARARGS,
+     "walk(order, i, j, points, eu, ev, d, cos1, cos2, angle, occupancy, depth_axis, "
+     "across_axis, params) -> chosen pair indices"},
+    {NULL, NULL, 0, NULL}};
+
+static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_grasp_kernel",
+                                    "The grasp search's hot loops (see bt_grasp.grasp).", -1,
+                                    methods, NULL, NULL, NULL, NULL};
+
+PyMODINIT_FUNC PyInit__grasp_kernel(void) {
+    PyObject *m = PyModule_Create(&module);
+    if (m && PyModule_AddIntConstant(m, "ABI", KERNEL_ABI) < 0) {
+        Py_DECREF(m);
+        return NULL;
+    }
+    return m;
+}

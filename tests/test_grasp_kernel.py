@@ -1,0 +1,275 @@
+"""The compiled search (bt_grasp/_grasp_kernel.c) against the NumPy code it replaces.
+
+Not "close": the same pairs in the same order, every double the same bit pattern, the same
+candidates. The NumPy code is itself checked against the loop-by-loop thesis reference
+(tests/test_grasp.py, tests/test_grasp_reference.py), which now runs on the kernel.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import subprocess
+import sys
+
+import cv2
+import numpy as np
+import pytest
+
+from bt_grasp import grasp
+from bt_grasp.config import CellConfig
+from bt_grasp.perception import DetectedObject, Occupancy, detect
+from bt_grasp.testing_scenes import (add_noise, belt_centre, blank_frame, draw_arc, draw_box,
+                                     draw_disc, draw_l_shape, draw_plate_with_holes, draw_ring,
+                                     random_scene)
+
+CELL = CellConfig()
+GCFG = CELL.grasp
+KERNEL = grasp.KERNEL
+
+
+def _drawn(name: str) -> np.ndarray:
+    img = blank_frame()
+    c = belt_centre()
+    if name == "disc":
+        draw_disc(img, c, 33)
+    elif name == "box":  # long flat sides: the row filter skips rows
+        draw_box(img, c, (90, 40), 0)
+    elif name == "tilted_box":
+        draw_box(img, c, (90, 40), 35)
+    elif name == "ring":
+        draw_ring(img, c, 62, 37)
+    elif name == "arc":
+        draw_arc(img, c, 45, 18, 30, 300)
+    elif name == "l_shape":
+        draw_l_shape(img, (c[0] - 45, c[1] - 45), 90, 35)
+    elif name == "plate":  # two holes
+        draw_plate_with_holes(img, c, (170, 100), [((-42, 0), 28), ((42, 0), 28)], 8)
+    elif name == "crowded":  # neighbours block pads
+        draw_disc(img, c, 30)
+        draw_box(img, (c[0] + 52, c[1]), (30, 70), 0)
+        draw_box(img, (c[0] - 50, c[1] + 10), (25, 60), 20)
+    elif name == "noisy":
+        draw_box(img, c, (70, 45), 100)
+        img = add_noise(img, 6.0, seed=4, salt_fraction=0.002)
+    else:
+        raise ValueError(name)
+    return img
+
+
+DRAWN = ("disc", "box", "tilted_box", "ring", "arc", "l_shape", "plate", "crowded", "noisy")
+CONFIGS = {
+    "default": {},
+    "rotations_1": {"rotations": 1},
+    "rotations_37": {"rotations": 37},
+    "narrow_cone": {"friction_cone_deg": 5.0},
+    "wide_cone": {"friction_cone_deg": 80.0},  # the facing bound is vacuous
+    "min_width_1": {"min_width_px": 1.0},  # ditto, by the row's tilt
+    "short_rows": {"max_points_per_row": 2},
+    "many_candidates": {"top_k": 40, "distinct_center_px": 0.0, "distinct_angle_deg": 0.0},
+    "one_candidate": {"top_k": 1},
+    "big_pads": {"pad_length_px": 60.0, "pad_depth_px": 30.0, "pad_clearance_px": 0.0},
+    "no_pads": {"pad_length_px": 0.0, "pad_depth_px": 0.0},
+    "no_rounding": {"round_tangent": False},
+}
+
+
+def _numpy(fn):
+    saved = grasp.KERNEL
+    grasp.KERNEL = None
+    try:
+        return fn()
+    finally:
+        grasp.KERNEL = saved
+
+
+def _assert_same_table(a: grasp.PairTable, b: grasp.PairTable) -> None:
+    for field in dataclasses.fields(a):
+        x, y = getattr(a, field.name), getattr(b, field.name)
+        if isinstance(x, np.ndarray):
+            assert x.dtype == y.dtype and x.shape == y.shape, field.name
+            assert x.tobytes() == y.tobytes(), f"{field.name} differs"
+        else:
+            assert x == y, field.name
+
+
+def _assert_same_everywhere(result, cfg) -> int:
+    """Kernel and NumPy agree on every object: full table, cone table, plan. Pairs compared."""
+    cos_min = math.cos(math.radians(cfg.friction_cone_deg))
+    n_pairs = 0
+    for obj in result.objects:
+        full = grasp.search_pairs(obj, cfg)
+        _assert_same_table(full, _numpy(lambda: grasp.search_pairs(obj, cfg)))
+        table, c1, c2 = grasp._search(obj, cfg, cos_min)
+        ref, r1, r2 = _numpy(lambda: grasp._search(obj, cfg, cos_min))
+        _assert_same_table(table, ref)
+        assert c1.tobytes() == r1.tobytes() and c2.tobytes() == r2.tobytes()
+        plan = grasp.plan_grasp(obj, result.occupancy_box, cfg)
+        assert plan == grasp.plan_grasp(obj, result.occupancy, cfg)
+        assert plan == _numpy(lambda: grasp.plan_grasp(obj, result.occupancy, cfg))
+        assert plan == _numpy(lambda: grasp.plan_grasp(obj, result.occupancy_box, cfg))
+        n_pairs += len(full.score)
+    return n_pairs
+
+
+def test_the_install_built_the_kernel():
+    # setup.py builds it (optional there, so an install without a compiler still works);
+    # here, on a machine with one, the planner must not silently be the slower fallback.
+    assert KERNEL is not None, "bt_grasp._grasp_kernel was not built: pip install -e . again"
+    assert grasp.implementation() == "C kernel"
+
+
+@pytest.mark.skipif(KERNEL is None, reason="no compiled kernel")
+@pytest.mark.parametrize("config", sorted(CONFIGS))
+@pytest.mark.parametrize("scene", DRAWN)
+def test_kernel_equals_numpy_on_drawn_scenes(scene, config):
+    cfg = dataclasses.replace(GCFG, **CONFIGS[config])
+    result = detect(_drawn(scene), CELL.perception)
+    assert result.objects
+    assert _assert_same_everywhere(result, cfg) > 0
+
+
+@pytest.mark.skipif(KERNEL is None, reason="no compiled kernel")
+@pytest.mark.parametrize("seed", range(12))
+def test_kernel_equals_numpy_on_random_belts(seed):
+    result = detect(random_scene(seed, n_objects=1 + seed % 5), CELL.perception)
+    assert _assert_same_everywhere(result, GCFG) > 0
+
+
+@pytest.mark.skipif(KERNEL is None, reason="no compiled kernel")
+def test_kernel_equals_numpy_at_180_rotations():
+    result = detect(random_scene(3, n_objects=3), CELL.perception)
+    assert _assert_same_everywhere(result, dataclasses.replace(GCFG, rotations=180)) > 0
+
+
+@pytest.mark.skipif(KERNEL is None, reason="no compiled kernel")
+def test_pads_beyond_the_frame_edge_are_free_in_both():
+    # The whole frame as the ROI, a disc cut by the left edge: pad boxes leave the frame.
+    perception = dataclasses.replace(CELL.perception, roi_px=(0, 0, 1936, 1216))
+    img = blank_frame()
+    draw_disc(img, (20, 600), 40)
+    draw_box(img, (6, 300), (60, 30), 0)
+    result = detect(img, perception)
+    assert len(result.objects) == 2
+    assert _assert_same_everywhere(result, GCFG) > 0
+    plans = [grasp.plan_grasp(o, result.occupancy_box, GCFG) for o in result.objects]
+    assert all(p.best is not None for p in plans)
+
+
+@pytest.mark.skipif(KERNEL is None, reason="no compiled kernel")
+def test_occupancy_of_other_dtypes_is_read_as_nonzero():
+    result = detect(_drawn("crowded"), CELL.perception)
+    obj = result.target()
+    plan = grasp.plan_grasp(obj, result.occupancy, GCFG)
+    for occ in (result.occupancy > 0, (result.occupancy > 0).astype(np.int32),
+                np.asfortranarray(result.occupancy)):
+        assert grasp.plan_grasp(obj, occ, GCFG) == plan
+
+
+@pytest.mark.skipif(KERNEL is None, reason="no compiled kernel")
+def test_kernel_refuses_inconsistent_arrays():
+    pts = np.zeros((10, 2))
+    label = np.zeros(10, np.int64)
+    theta = np.zeros(10)
+    rot = np.ones(3)
+    params = (0.0, 0.0, 1.0, 1, 0, 15, 0, 0.0, 0, 0.0, 10.0, 100.0, 9.9, 100.0, 1.0, 1.0, 1.0)
+    with pytest.raises(ValueError, match="normals"):
+        KERNEL.search(pts, label, np.zeros((9, 2)), theta, rot, rot, params)
+    with pytest.raises(ValueError, match="label"):
+        KERNEL.search(pts, label[:5], pts, theta, rot, rot, params)
+    with pytest.raises(ValueError, match="st"):
+        KERNEL.search(pts, label, pts, theta, rot, rot[:2], params)
+    one = np.zeros(1)
+    idx = np.zeros(1, np.int64)
+    box = np.zeros((4, 4), np.uint8)
+    walk_params = (4, 4, 0, 0, 4, 4, 5, 4.0, 13.0, 25.0, 0.17)
+    with pytest.raises(IndexError):
+        KERNEL.walk(np.array([3], np.int64), idx, idx, pts, one, one, one, one, one, one, box,
+                    one, one, walk_params)
+    with pytest.raises(ValueError, match="occupancy box"):
+        KERNEL.walk(idx, idx, idx, pts, one, one, one, one, one, one, box[:3], one, one,
+                    walk_params)
+
+
+def test_numpy_fallback_is_chosen_by_the_environment():
+    env = {**os.environ, "BT_GRASP_NO_KERNEL": "1"}
+    out = subprocess.run([sys.executable, "-c",
+                          "from bt_grasp import grasp; print(grasp.implementation())"],
+                         env=env, capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "NumPy"
+
+
+@pytest.mark.skipif(KERNEL is None, reason="no compiled kernel")
+@pytest.mark.parametrize("scene", ("crowded", "arc", "l_shape", "plate"))
+def test_a_tight_occupancy_box_reads_as_the_full_frame(scene):
+    # Object pixels on every edge of the box: the kernel must read the box to its last pixel.
+    result = detect(_drawn(scene), CELL.perception)
+    full = result.occupancy
+    vs, us = np.nonzero(full)
+    tight = Occupancy(full[vs.min():vs.max() + 1, us.min():us.max() + 1].copy(),
+                      (int(us.min()), int(vs.min())), full.shape)
+    assert np.array_equal(tight.full(), full)
+    for obj in result.objects:
+        assert grasp.plan_grasp(obj, tight, GCFG) == grasp.plan_grasp(obj, full, GCFG)
+
+
+@pytest.mark.skipif(KERNEL is None, reason="no compiled kernel")
+def test_repeated_contour_points_keep_their_order():
+    # A 1-px spur makes OpenCV's contour pass the same pixels twice: equal rotated u on one
+    # row, where the search order falls back to the point order.
+    img = np.zeros((200, 200), np.uint8)
+    cv2.circle(img, (100, 100), 40, 255, -1)
+    cv2.line(img, (140, 100), (175, 100), 255, 1)
+    cv2.line(img, (100, 60), (100, 30), 255, 1)
+    contours, _ = cv2.findContours(img, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_NONE)
+    outer = max(contours, key=len).reshape(-1, 2)
+    assert len(np.unique(outer, axis=0)) < len(outer)  # the spurs are walked out and back
+    obj = DetectedObject(id=0, kind="single", outer_px=outer, holes_px=(),
+                         centroid_px=tuple(outer.mean(axis=0)), area_px=0.0)
+    for rotations in (1, 4, 9):
+        cfg = dataclasses.replace(GCFG, rotations=rotations)
+        table = grasp.search_pairs(obj, cfg)
+        assert len(table.score)
+        _assert_same_table(table, _numpy(lambda: grasp.search_pairs(obj, cfg)))
+
+
+def _one_pair_walk(occupancy: Occupancy) -> list[int]:
+    """KERNEL.walk on one pair, (50, 50) -> (70, 50), contacts head-on (pads start 4 px out).
+
+    p1's pad covers u 36..46, v 37..63 with the default pad; p2's u 74..84, v 37..63.
+    """
+    pts = np.array([[50.0, 50.0], [70.0, 50.0]])
+    one = np.ones(1)
+    depth, across = grasp._pad_axes(GCFG.pad_depth_px, GCFG.pad_length_px)
+    (u0, v0), (h, w) = occupancy.origin_px, occupancy.frame_shape
+    return KERNEL.walk(np.array([0]), np.array([0]), np.array([1]), pts, np.array([20.0]),
+                       np.array([0.0]), np.array([20.0]), one, one, np.array([0.0]),
+                       occupancy.box, depth, across,
+                       (occupancy.box.shape[0], occupancy.box.shape[1], u0, v0, h, w, 5,
+                        GCFG.pad_clearance_px, GCFG.pad_length_px / 2.0, 25.0, 0.17))
+
+
+@pytest.mark.skipif(KERNEL is None, reason="no compiled kernel")
+@pytest.mark.parametrize("pixel, origin, shape", [
+    ((36, 50), (30, 40), (15, 7)),  # on the box's last column
+    ((40, 63), (35, 56), (8, 10)),  # on its last row
+    ((74, 50), (74, 45), (10, 7)),  # on its first column (p2's pad)
+    ((80, 37), (76, 37), (6, 8)),  # on its first row
+])
+def test_the_pad_test_reads_every_edge_of_the_box(pixel, origin, shape):
+    u, v = pixel
+    box = np.zeros(shape, np.uint8)
+    box[v - origin[1], u - origin[0]] = 255
+    assert (v - origin[1], u - origin[0]) in (  # the pixel lies on an edge of the box
+        *((r, c) for r in range(shape[0]) for c in (0, shape[1] - 1)),
+        *((r, c) for r in (0, shape[0] - 1) for c in range(shape[1])))
+    occ = Occupancy(box, origin, (100, 100))
+    frame = occ.full()
+    assert frame[v, u] == 255
+    # The NumPy pad test on the full frame says blocked; so must the kernel, on the box.
+    contacts = np.array([[50.0, 50.0], [70.0, 50.0]])
+    outward = np.array([[-1.0, 0.0], [1.0, 0.0]])
+    starts = grasp.pad_start_px(np.ones(2), GCFG)
+    assert not grasp.pads_free(contacts, outward, starts, frame, GCFG).all()
+    assert _one_pair_walk(occ) == []
+    assert _one_pair_walk(Occupancy(np.zeros_like(box), origin, (100, 100))) == [0]
