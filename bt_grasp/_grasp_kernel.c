@@ -104,6 +104,14 @@ static PyObject *search(PyObject *Py_UNUSED(self), PyObject *args) {
         check_len(&B.st, n_rot * (Py_ssize_t)sizeof(double), "st"))
         goto done;
     if (n_contours < 1) n_contours = 1;
+    for (Py_ssize_t p = 0; p < m && n_contours > 1; p++) {
+        const int64_t lab = ((const int64_t *)B.label.buf)[p];
+        if (lab < 0 || lab >= n_contours) {
+            PyErr_Format(PyExc_ValueError, "_grasp_kernel: label %lld of point %zd is not a "
+                         "contour number below %d", (long long)lab, p, n_contours);
+            goto done;
+        }
+    }
     const double *pts = (const double *)B.points.buf;
     const int64_t *label = (const int64_t *)B.label.buf;
     const double *nrm = (const double *)B.normals.buf;
@@ -126,7 +134,13 @@ static PyObject *search(PyObject *Py_UNUSED(self), PyObject *args) {
             const double du = pts[2 * p] - cu, dv = pts[2 * p + 1] - cv;
             /* qu = cu + ct * du - st * dv; row = floor(cv + st * du + ct * dv + 0.5) */
             entries[p].qu = (cu + c * du) - s * dv;
-            const int64_t row = (int64_t)floor(((cv + s * du) + c * dv) + 0.5);
+            const double row_d = floor(((cv + s * du) + c * dv) + 0.5);
+            if (!(fabs(row_d) < 1e9)) { /* NaN, inf or absurd: no frame is that large */
+                PyErr_Format(PyExc_ValueError, "_grasp_kernel: point %zd lies at row %g", p,
+                             row_d);
+                goto done;
+            }
+            const int64_t row = (int64_t)row_d;
             rowvals[p] = row;
             if (row < lo) lo = row;
             if (row > hi) hi = row;
@@ -353,6 +367,11 @@ static PyObject *walk(PyObject *Py_UNUSED(self), PyObject *args) {
     int64_t *chosen = NULL;
     double *cmu = NULL;
     const Py_ssize_t n_order = order.len / 8, n_pairs = bd.len / 8;
+    if (beu.len != bd.len || bev.len != bd.len || bc1.len != bd.len || bc2.len != bd.len ||
+        bang.len != bd.len || bi.len != bd.len || bj.len != bd.len) {
+        PyErr_SetString(PyExc_ValueError, "_grasp_kernel.walk: the pair columns differ in length");
+        goto done;
+    }
     if (occ.box_h < 0 || occ.box_w < 0 || bocc.len != occ.box_h * occ.box_w) {
         PyErr_SetString(PyExc_ValueError, "_grasp_kernel.walk: occupancy box is not rows x cols bytes");
         goto done;
@@ -362,6 +381,7 @@ static PyObject *walk(PyObject *Py_UNUSED(self), PyObject *args) {
         const int64_t *ord = (const int64_t *)order.buf;
         const int64_t *I = (const int64_t *)bi.buf, *J = (const int64_t *)bj.buf;
         const double *pts = (const double *)bpts.buf;
+        const Py_ssize_t n_pts = bpts.len / 16;
         const double *EU = (const double *)beu.buf, *EV = (const double *)bev.buf;
         const double *D = (const double *)bd.buf, *C1 = (const double *)bc1.buf,
                      *C2 = (const double *)bc2.buf, *ANG = (const double *)bang.buf;
@@ -380,8 +400,10 @@ static PyObject *walk(PyObject *Py_UNUSED(self), PyObject *args) {
         Py_ssize_t n_chosen = 0;
         for (Py_ssize_t t = 0; t < n_order && n_chosen < top_k; t++) {
             const int64_t k = ord[t];
-            if (k < 0 || k >= n_pairs) {
-                PyErr_SetString(PyExc_IndexError, "_grasp_kernel.walk: pair index out of range");
+            if (k < 0 || k >= n_pairs || I[k] < 0 || I[k] >= n_pts || J[k] < 0 ||
+                J[k] >= n_pts) {
+                PyErr_SetString(PyExc_IndexError, "_grasp_kernel.walk: pair or point index "
+                                "out of range");
                 goto done;
             }
             const double p1u = pts[2 * I[k]], p1v = pts[2 * I[k] + 1];

@@ -55,6 +55,13 @@ loop-by-loop reference, which must agree exactly):
    The rectangle is sampled at least once per pixel in both directions (``floor(x + 0.5)``
    to a pixel); pixels outside the frame count as free (nothing can be seen there).
 
+**Implementation.** The search and the candidate walk run in a small C kernel
+(``bt_grasp/_grasp_kernel.c``, built by ``pip install``), which loops over rotations, rows and
+pairs with every expression in the NumPy code's evaluation order: the same pairs, the same
+order, the same doubles (``tests/test_grasp_kernel.py``). The NumPy code below stays, as the
+fallback where no compiler was found and as the kernel's reference (``BT_GRASP_NO_KERNEL=1``
+selects it; :func:`implementation` says which runs).
+
 ``candidates`` are the best feasible pairs, best first, each *distinct* from every better one:
 its midpoint is more than ``distinct_center_px`` away, or its closing line's direction (mod
 180 degrees) differs by more than ``distinct_angle_deg`` (the same pair a pixel over, or found

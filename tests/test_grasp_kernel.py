@@ -273,3 +273,28 @@ def test_the_pad_test_reads_every_edge_of_the_box(pixel, origin, shape):
     assert not grasp.pads_free(contacts, outward, starts, frame, GCFG).all()
     assert _one_pair_walk(occ) == []
     assert _one_pair_walk(Occupancy(np.zeros_like(box), origin, (100, 100))) == [0]
+
+
+@pytest.mark.skipif(KERNEL is None, reason="no compiled kernel")
+def test_kernel_refuses_bad_labels_points_and_columns():
+    pts = np.zeros((10, 2))
+    theta = np.zeros(10)
+    rot = np.ones(3)
+    params = (0.0, 0.0, 1.0, 2, 1, 15, 0, 0.0, 0, 0.0, 10.0, 100.0, 9.9, 100.0, 1.0, 1.0, 1.0)
+    label = np.zeros(10, np.int64)
+    label[3] = 2  # only contours 0 and 1 exist
+    with pytest.raises(ValueError, match="label 2 of point 3"):
+        KERNEL.search(pts, label, pts, theta, rot, rot, params)
+    far = pts.copy()
+    far[4] = np.nan
+    with pytest.raises(ValueError, match="point 4"):
+        KERNEL.search(far, np.zeros(10, np.int64), pts, theta, rot, rot, params)
+    one, two = np.zeros(1), np.zeros(2)
+    idx = np.zeros(1, np.int64)
+    box = np.zeros((4, 4), np.uint8)
+    walk_params = (4, 4, 0, 0, 4, 4, 5, 4.0, 13.0, 25.0, 0.17)
+    with pytest.raises(ValueError, match="differ in length"):
+        KERNEL.walk(idx, idx, idx, pts, two, one, one, one, one, one, box, one, one, walk_params)
+    with pytest.raises(IndexError, match="point index"):
+        KERNEL.walk(idx, np.array([10], np.int64), idx, pts, one, one, one, one, one, one, box,
+                    one, one, walk_params)
