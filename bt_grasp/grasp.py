@@ -666,9 +666,9 @@ class _PadProbe:
     (integers: exact), so both tests read the very same pixels.
     """
 
-    def __init__(self, occupancy: np.ndarray, points: np.ndarray, cos_min: float,
+    def __init__(self, occupancy: np.ndarray | Occupancy, points: np.ndarray, cos_min: float,
                  cfg: GraspConfig) -> None:
-        self._occupancy = occupancy
+        self._occupancy = occupancy  # an Occupancy is written out only if pads_free needs it
         self._cfg = cfg
         # The largest box start of a pair within the cone (pad_start_px decreases with cos).
         c = min(max(cos_min, 1e-9), 1.0)  # pad_start_px's formula on one number
@@ -676,25 +676,38 @@ class _PadProbe:
                            + cfg.pad_length_px / 2.0 * math.sqrt(max(1.0 - c * c, 0.0)) / c)
         along = self._start_cap + cfg.pad_depth_px
         reach = int(math.ceil(math.hypot(along, cfg.pad_length_px / 2.0))) + 2
-        h, w = occupancy.shape
+        boxed = isinstance(occupancy, Occupancy)
+        if boxed:  # the image is its box, placed at its origin; black elsewhere
+            src, (su0, sv0) = occupancy.box, occupancy.origin_px
+            h, w = occupancy.frame_shape
+        else:
+            src, (su0, sv0) = occupancy, (0, 0)
+            h, w = occupancy.shape
         (u0, v0), (u1, v1) = points.min(axis=0).tolist(), points.max(axis=0).tolist()
         u0, v0 = int(u0) - reach, int(v0) - reach
         u1, v1 = int(u1) + reach + 1, int(v1) + reach + 1
-        if u0 >= 0 and v0 >= 0 and u1 <= w and v1 <= h and occupancy.flags.c_contiguous:
+        if (not boxed and u0 >= 0 and v0 >= 0 and u1 <= w and v1 <= h
+                and occupancy.dtype == np.uint8 and occupancy.flags.c_contiguous):
             # The grown box lies in the frame (the usual case): read the frame itself.
             self._flat = occupancy.reshape(-1)
             self._width, self._offset = w, 0.0
             return
         crop = np.zeros((v1 - v0, u1 - u0), np.uint8)
-        cu0, cv0, cu1, cv1 = max(u0, 0), max(v0, 0), min(u1, w), min(v1, h)
+        # What of the source lies in the crop (and in the frame), in frame coordinates.
+        sh, sw = src.shape
+        cu0, cv0 = max(u0, su0, 0), max(v0, sv0, 0)
+        cu1, cv1 = min(u1, su0 + sw, w), min(v1, sv0 + sh, h)
         if cu0 < cu1 and cv0 < cv1:
-            crop[cv0 - v0:cv1 - v0, cu0 - u0:cu1 - u0] = occupancy[cv0:cv1, cu0:cu1]
+            crop[cv0 - v0:cv1 - v0, cu0 - u0:cu1 - u0] = \
+                src[cv0 - sv0:cv1 - sv0, cu0 - su0:cu1 - su0] != 0
         self._flat = crop.reshape(-1)
         self._width = u1 - u0
         self._offset = float(v0 * (u1 - u0) + u0)
 
     def free(self, contacts: np.ndarray, outward: np.ndarray, start_px: np.ndarray) -> np.ndarray:
         if len(start_px) and float(start_px.max()) > self._start_cap:
+            if isinstance(self._occupancy, Occupancy):
+                self._occupancy = self._occupancy.full()
             return pads_free(contacts, outward, start_px, self._occupancy, self._cfg)
         iu, iv = _pad_pixels(contacts, outward, start_px, self._cfg)
         iv *= self._width
@@ -944,8 +957,6 @@ def plan_grasp(obj: DetectedObject, occupancy: np.ndarray | Occupancy,
         if KERNEL is not None:
             chosen = _walk_compiled(table, order, cos1, cos2, occupancy, cfg)
         else:
-            if isinstance(occupancy, Occupancy):
-                occupancy = occupancy.full()
             probe = _PadProbe(occupancy, table.points, cos_min, cfg)
             chosen = _walk_candidates(table, order, cos1, cos2, probe, cfg)
     if not chosen:

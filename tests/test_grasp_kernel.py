@@ -210,7 +210,9 @@ def test_a_tight_occupancy_box_reads_as_the_full_frame(scene):
                       (int(us.min()), int(vs.min())), full.shape)
     assert np.array_equal(tight.full(), full)
     for obj in result.objects:
-        assert grasp.plan_grasp(obj, tight, GCFG) == grasp.plan_grasp(obj, full, GCFG)
+        plan = grasp.plan_grasp(obj, full, GCFG)
+        assert grasp.plan_grasp(obj, tight, GCFG) == plan
+        assert _numpy(lambda: grasp.plan_grasp(obj, tight, GCFG)) == plan
 
 
 @pytest.mark.skipif(KERNEL is None, reason="no compiled kernel")
@@ -271,6 +273,12 @@ def test_the_pad_test_reads_every_edge_of_the_box(pixel, origin, shape):
     outward = np.array([[-1.0, 0.0], [1.0, 0.0]])
     starts = grasp.pad_start_px(np.ones(2), GCFG)
     assert not grasp.pads_free(contacts, outward, starts, frame, GCFG).all()
+    # The NumPy code's pad test reads the box alike (a crop of it around the contacts).
+    cos_min = math.cos(math.radians(GCFG.friction_cone_deg))
+    probe = grasp._PadProbe(occ, contacts, cos_min, GCFG)
+    assert not probe.free(contacts, outward, starts).all()
+    assert grasp._PadProbe(Occupancy(np.zeros_like(box), origin, (100, 100)), contacts,
+                           cos_min, GCFG).free(contacts, outward, starts).all()
     assert _one_pair_walk(occ) == []
     assert _one_pair_walk(Occupancy(np.zeros_like(box), origin, (100, 100))) == [0]
 
