@@ -24,7 +24,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#define KERNEL_ABI 1
+#define KERNEL_ABI 3
 #define N_COLUMNS 12 /* i, j, rotation index (int64); d, slope, centre, width, score, eu, ev,
                         cos1, cos2 (float64) */
 
@@ -316,6 +316,82 @@ done:
     return result;
 }
 
+/* geometry(): the per-point inputs of the search (bt_grasp.grasp._stack_contours and
+ * _centre_radius): for every contour point the chord p[i + k] - p[i - k] of its own closed
+ * contour (indices wrapping), the unit normal (side tv, -side tu) (zero for a zero chord), and
+ * the centre and radius of the first (outer) contour when its points are integers (then the
+ * sums are exact in any order, as NumPy's are). */
+static PyObject *geometry(PyObject *Py_UNUSED(self), PyObject *args) {
+    Py_buffer bpts, blen, bside;
+    Py_ssize_t k;
+    int with_centre;
+    if (!PyArg_ParseTuple(args, "y*y*y*ni:geometry", &bpts, &blen, &bside, &k, &with_centre))
+        return NULL;
+    PyObject *result = NULL;
+    const Py_ssize_t m = bpts.len / 16, n_contours = blen.len / 8;
+    const double *pts = (const double *)bpts.buf;
+    const int64_t *len = (const int64_t *)blen.buf;
+    const double *side = (const double *)bside.buf;
+    Py_ssize_t total = 0;
+    for (Py_ssize_t c = 0; c < n_contours; c++) {
+        if (len[c] < 1) {
+            PyErr_SetString(PyExc_ValueError, "_grasp_kernel.geometry: an empty contour");
+            goto done;
+        }
+        total += (Py_ssize_t)len[c];
+    }
+    if (bpts.len != 16 * m || total != m || bside.len != blen.len || k < 0 || n_contours < 1) {
+        PyErr_SetString(PyExc_ValueError, "_grasp_kernel.geometry: points, lengths and sides "
+                        "do not fit together");
+        goto done;
+    }
+    {
+        PyObject *buf = PyByteArray_FromStringAndSize(NULL, 4 * m * 8);
+        if (!buf) goto done;
+        double *tu = (double *)PyByteArray_AS_STRING(buf), *tv = tu + m, *nrm = tv + m;
+        Py_ssize_t start = 0;
+        for (Py_ssize_t c = 0; c < n_contours; c++) {
+            const Py_ssize_t n = (Py_ssize_t)len[c];
+            const double sd = side[c];
+            for (Py_ssize_t i = 0; i < n; i++) {
+                const Py_ssize_t a = start + (i + k) % n;
+                const Py_ssize_t b = start + (((i - k) % n) + n) % n;
+                const Py_ssize_t x = start + i;
+                tu[x] = pts[2 * a] - pts[2 * b];
+                tv[x] = pts[2 * a + 1] - pts[2 * b + 1];
+                const double nu = sd * tv[x], nv = (-sd) * tu[x];
+                double norm = sqrt(nu * nu + nv * nv);
+                if (norm == 0.0) norm = 1.0;
+                nrm[2 * x] = nu / norm;
+                nrm[2 * x + 1] = nv / norm;
+            }
+            start += n;
+        }
+        double cu = 0.0, cv = 0.0, rmax = 0.0;
+        if (with_centre) {
+            const Py_ssize_t n0 = (Py_ssize_t)len[0];
+            double su = 0.0, sv = 0.0;
+            for (Py_ssize_t i = 0; i < n0; i++) {
+                su += pts[2 * i];
+                sv += pts[2 * i + 1];
+            }
+            cu = su / (double)n0;
+            cv = sv / (double)n0;
+            for (Py_ssize_t i = 0; i < n0; i++) {
+                const double du = pts[2 * i] - cu, dv = pts[2 * i + 1] - cv;
+                const double r = sqrt(du * du + dv * dv);
+                if (r > rmax || i == 0) rmax = r;
+            }
+        }
+        result = Py_BuildValue("(Nddd)", buf, cu, cv, rmax);
+    }
+done:
+    PyBuffer_Release(&bpts);
+    PyBuffer_Release(&blen);
+    PyBuffer_Release(&bside);
+    return result;
+}
+
 /* The binary frame, stored as the box that holds all its non-zero pixels. */
 typedef struct {
     const unsigned char *box;
@@ -354,20 +430,40 @@ static double pad_start(double cos_tilt, double clearance, double half_length) {
     return clearance + half_length * (sqrt(s) / c);
 }
 
+/* Pair a ranks before pair b: the higher score, ties to the first found (the smaller index):
+ * NumPy's argsort(-score, kind="stable"). A total order, so the heap below pops the pairs in
+ * exactly that sequence. */
+static inline int ranks_before(const double *score, int64_t a, int64_t b) {
+    return score[a] > score[b] || (score[a] == score[b] && a < b);
+}
+
+static void sift_down(int64_t *heap, Py_ssize_t n, Py_ssize_t x, const double *score) {
+    for (;;) {
+        Py_ssize_t best = x, l = 2 * x + 1, r = l + 1;
+        if (l < n && ranks_before(score, heap[l], heap[best])) best = l;
+        if (r < n && ranks_before(score, heap[r], heap[best])) best = r;
+        if (best == x) return;
+        const int64_t t = heap[x];
+        heap[x] = heap[best];
+        heap[best] = t;
+        x = best;
+    }
+}
+
 static PyObject *walk(PyObject *Py_UNUSED(self), PyObject *args) {
-    Py_buffer order, bi, bj, bpts, beu, bev, bd, bc1, bc2, bang, bocc, bdd, baa;
+    Py_buffer bscore, bi, bj, bpts, beu, bev, bd, bc1, bc2, bang, bocc, bdd, baa;
     Occupancy occ;
     int top_k;
     double clearance, half_length, dist_c2, dist_ang;
-    if (!PyArg_ParseTuple(args, "y*y*y*y*y*y*y*y*y*y*y*y*y*(nnnnnnidddd):walk", &order, &bi,
+    if (!PyArg_ParseTuple(args, "y*y*y*y*y*y*y*y*y*y*y*y*y*(nnnnnnidddd):walk", &bscore, &bi,
                           &bj, &bpts, &beu, &bev, &bd, &bc1, &bc2, &bang, &bocc, &bdd, &baa,
                           &occ.box_h, &occ.box_w, &occ.u0, &occ.v0, &occ.h, &occ.w, &top_k, &clearance, &half_length, &dist_c2, &dist_ang))
         return NULL;
     PyObject *result = NULL;
-    int64_t *chosen = NULL;
+    int64_t *chosen = NULL, *heap = NULL;
     double *cmu = NULL;
-    const Py_ssize_t n_order = order.len / 8, n_pairs = bd.len / 8;
-    if (beu.len != bd.len || bev.len != bd.len || bc1.len != bd.len || bc2.len != bd.len ||
+    const Py_ssize_t n_pairs = bd.len / 8;
+    if (bscore.len != bd.len || beu.len != bd.len || bev.len != bd.len || bc1.len != bd.len || bc2.len != bd.len ||
         bang.len != bd.len || bi.len != bd.len || bj.len != bd.len) {
         PyErr_SetString(PyExc_ValueError, "_grasp_kernel.walk: the pair columns differ in length");
         goto done;
@@ -378,7 +474,7 @@ static PyObject *walk(PyObject *Py_UNUSED(self), PyObject *args) {
     }
     occ.box = (const unsigned char *)bocc.buf;
     {
-        const int64_t *ord = (const int64_t *)order.buf;
+        const double *score = (const double *)bscore.buf;
         const int64_t *I = (const int64_t *)bi.buf, *J = (const int64_t *)bj.buf;
         const double *pts = (const double *)bpts.buf;
         const Py_ssize_t n_pts = bpts.len / 16;
@@ -389,7 +485,7 @@ static PyObject *walk(PyObject *Py_UNUSED(self), PyObject *args) {
         const Py_ssize_t n_dd = bdd.len / 8, n_aa = baa.len / 8;
         const double pi = 3.141592653589793; /* math.pi */
         if (top_k < 0) top_k = 0;
-        const Py_ssize_t cap = top_k < n_order ? top_k : n_order;
+        const Py_ssize_t cap = top_k < n_pairs ? top_k : n_pairs;
         chosen = (int64_t *)malloc((size_t)(cap ? cap : 1) * sizeof(int64_t));
         cmu = (double *)malloc((size_t)(cap ? cap : 1) * 3 * sizeof(double));
         if (!chosen || !cmu) {
@@ -398,12 +494,22 @@ static PyObject *walk(PyObject *Py_UNUSED(self), PyObject *args) {
         }
         double *cmv = cmu + cap, *cang = cmv + cap;
         Py_ssize_t n_chosen = 0;
-        for (Py_ssize_t t = 0; t < n_order && n_chosen < top_k; t++) {
-            const int64_t k = ord[t];
-            if (k < 0 || k >= n_pairs || I[k] < 0 || I[k] >= n_pts || J[k] < 0 ||
-                J[k] >= n_pts) {
-                PyErr_SetString(PyExc_IndexError, "_grasp_kernel.walk: pair or point index "
-                                "out of range");
+        /* Best first without sorting them all: the walk usually stops after a few pairs. */
+        heap = (int64_t *)malloc((size_t)(n_pairs ? n_pairs : 1) * sizeof(int64_t));
+        if (!heap) {
+            PyErr_NoMemory();
+            goto done;
+        }
+        for (Py_ssize_t x = 0; x < n_pairs; x++) heap[x] = x;
+        for (Py_ssize_t x = n_pairs / 2; x-- > 0;) sift_down(heap, n_pairs, x, score);
+        Py_ssize_t n_heap = n_pairs;
+        while (n_heap > 0 && n_chosen < top_k) {
+            const int64_t k = heap[0];
+            heap[0] = heap[--n_heap];
+            sift_down(heap, n_heap, 0, score);
+            if (I[k] < 0 || I[k] >= n_pts || J[k] < 0 || J[k] >= n_pts) {
+                PyErr_SetString(PyExc_IndexError, "_grasp_kernel.walk: point index out of "
+                                "range");
                 goto done;
             }
             const double p1u = pts[2 * I[k]], p1v = pts[2 * I[k] + 1];
@@ -446,7 +552,8 @@ static PyObject *walk(PyObject *Py_UNUSED(self), PyObject *args) {
 done:
     free(chosen);
     free(cmu);
-    PyBuffer_Release(&order);
+    free(heap);
+    PyBuffer_Release(&bscore);
     PyBuffer_Release(&bi);
     PyBuffer_Release(&bj);
     PyBuffer_Release(&bpts);
@@ -466,8 +573,10 @@ static PyMethodDef methods[] = {
     {"search", search, METH_VARARGS,
      "search(points, label, normals, theta, ct, st, params) -> (columns, n, rows_total, "
      "rows_skipped)"},
+    {"geometry", geometry, METH_VARARGS,
+     "geometry(points, lengths, sides, k, with_centre) -> (tu|tv|normals, cu, cv, rmax)"},
     {"walk", walk, METH_VARARGS,
-     "walk(order, i, j, points, eu, ev, d, cos1, cos2, angle, occupancy, depth_axis, "
+     "walk(score, i, j, points, eu, ev, d, cos1, cos2, angle, occupancy, depth_axis, "
      "across_axis, params) -> chosen pair indices"},
     {NULL, NULL, 0, NULL}};
 

@@ -98,7 +98,7 @@ def _load_kernel():
         from bt_grasp import _grasp_kernel
     except ImportError:
         return None
-    return _grasp_kernel if getattr(_grasp_kernel, "ABI", None) == 1 else None
+    return _grasp_kernel if getattr(_grasp_kernel, "ABI", None) == 3 else None
 
 
 KERNEL = _load_kernel()
@@ -326,25 +326,36 @@ class PairTable:
     ev_px: np.ndarray  # p2 - p1, v component
 
 
-def _stack_contours(obj: DetectedObject, cfg: GraspConfig):
+def _contours_of(obj: DetectedObject):
+    """The object's contours as float64 (N, 2) arrays, outer first, all stacked, each point's
+    contour number (0 outer, 1.. holes) and each contour's normal side.
+
+    The side is the +-1 that makes (side tv, -side tu) point away from the material: out of
+    the outer contour, into a hole (the winding sign, negated for a hole).
+    """
     raws = (obj.outer_px, *obj.holes_px)
     contours = [_as_points(obj.outer_px, f"object {obj.id} outer contour")]
     contours += [_as_points(h, f"object {obj.id} hole {k}") for k, h in enumerate(obj.holes_px)]
-    k = cfg.tangent_offset
     if len(contours) == 1:
         points = contours[0]
-        label = np.zeros(len(points), np.int64)
+        return contours, points, np.zeros(len(points), np.int64), [_winding_sign_of(raws[0],
+                                                                                    points)]
+    points = np.concatenate(contours)
+    label = np.repeat(np.arange(len(contours)), [len(c) for c in contours])
+    sides = [_winding_sign_of(r, c) * (1.0 if n == 0 else -1.0)
+             for n, (r, c) in enumerate(zip(raws, contours))]
+    return contours, points, label, sides
+
+
+def _stack_contours(obj: DetectedObject, cfg: GraspConfig):
+    contours, points, label, sides = _contours_of(obj)
+    k = cfg.tangent_offset
+    if len(contours) == 1:
         t = _chords(points, k)
-        side = _winding_sign_of(raws[0], points)  # the same +-1 for every point
+        side = sides[0]  # the same +-1 for every point
     else:
-        lengths = [len(c) for c in contours]
-        points = np.concatenate(contours)
-        label = np.repeat(np.arange(len(contours)), lengths)
         t = np.concatenate([_chords(c, k) for c in contours])
-        # Outer: interior on the left means (tv, -tu) points out; a hole: the other way.
-        signs = [_winding_sign_of(r, c) * (1.0 if n == 0 else -1.0)
-                 for n, (r, c) in enumerate(zip(raws, contours))]
-        side = np.repeat(np.array(signs), lengths)
+        side = np.repeat(np.array(sides), [len(c) for c in contours])
     tu, tv = t[:, 0], t[:, 1]
     theta = _theta_deg(tu, tv, cfg)
     normals = _normals(tu, tv, side)
@@ -404,6 +415,8 @@ def _search(obj: DetectedObject, cfg: GraspConfig, cos_min: float | None):
     contact of a passing pair are dropped before the pairs are formed (:func:`_facing_limit`)
     and only the passing pairs are scored: no passing pair, score or order changes.
     """
+    if KERNEL is not None:
+        return _search_compiled(obj, cfg, cos_min)
     points, label, theta, normals, n_contours = _stack_contours(obj, cfg)
     double = obj.kind == "double" and n_contours > 1
     outer_raw = np.asarray(obj.outer_px)
@@ -411,9 +424,6 @@ def _search(obj: DetectedObject, cfg: GraspConfig, cos_min: float | None):
                                   np.issubdtype(outer_raw.dtype, np.integer))
     cu, cv = centre
     rot, ct, st = _rotations(cfg.rotations)
-    if KERNEL is not None:
-        return _search_compiled(points, label, theta, normals, n_contours, double, centre,
-                                rmax, obj, cfg, cos_min)
     ct, st = ct[:, None], st[:, None]
     du, dv = points[:, 0] - cu, points[:, 1] - cv
     # Same operation order as the literal loop, so both bin every point into the same row.
@@ -496,14 +506,34 @@ def _search(obj: DetectedObject, cfg: GraspConfig, cos_min: float | None):
     return table, cos1, cos2
 
 
-def _search_compiled(points, label, theta, normals, n_contours: int, double: bool,
-                     centre: tuple[float, float], rmax: float, obj: DetectedObject,
-                     cfg: GraspConfig, cos_min: float | None):
+def _stack_contours_compiled(obj: DetectedObject, cfg: GraspConfig):
+    """:func:`_stack_contours` and the outer contour's centre, the per-point work in C.
+
+    The tangent angles stay in NumPy (its arctan2 is what the angles are defined by).
+    """
+    contours, points, label, sides = _contours_of(obj)
+    points = np.ascontiguousarray(points)
+    integral = bool(np.issubdtype(np.asarray(obj.outer_px).dtype, np.integer))
+    buf, cu, cv, rmax = KERNEL.geometry(
+        points, np.array([len(c) for c in contours], np.int64), np.array(sides, np.float64),
+        cfg.tangent_offset, int(integral))
+    m = len(points)
+    cols = np.frombuffer(buf, np.float64)
+    normals = cols[2 * m:].reshape(m, 2)
+    theta = _theta_deg(cols[:m], cols[m:2 * m], cfg)
+    if not integral:  # sums of non-integers depend on their order: NumPy's, as before
+        (cu, cv), rmax = _centre_radius(contours[0])
+    return points, label, theta, normals, len(contours), (cu, cv), rmax
+
+
+def _search_compiled(obj: DetectedObject, cfg: GraspConfig, cos_min: float | None):
     """:func:`_search` by the C kernel: the same pairs, in the same order, the same doubles.
 
     The kernel loops over rotations, rows and pairs as the literal reference does, with each
     expression in the NumPy code's evaluation order (see bt_grasp/_grasp_kernel.c).
     """
+    points, label, theta, normals, n_contours, centre, rmax = _stack_contours_compiled(obj, cfg)
+    double = obj.kind == "double" and n_contours > 1
     rot, ct, st = _rotations(cfg.rotations)
     lim = _facing_limit(cfg) if cos_min is not None else None
     w1, w2, w3 = object_weights(obj, cfg)
@@ -513,9 +543,8 @@ def _search_compiled(points, label, theta, normals, n_contours: int, double: boo
               int(lim is not None), lim or 0.0, int(cos_min is not None),
               0.0 if cos_min is None else cos_min, float(cfg.min_width_px),
               float(cfg.max_width_px), du_lo, du_hi, w1, w2, w3)
-    buf, n, rows_total, rows_skipped = KERNEL.search(
-        np.ascontiguousarray(points), np.ascontiguousarray(label, dtype=np.int64),
-        np.ascontiguousarray(normals), np.ascontiguousarray(theta), ct, st, params)
+    buf, n, rows_total, rows_skipped = KERNEL.search(points, label, normals, theta, ct, st,
+                                                     params)
     ints = np.frombuffer(buf, np.int64).reshape(_KERNEL_COLUMNS, n)
     cols = np.frombuffer(buf, np.float64).reshape(_KERNEL_COLUMNS, n)
     i, j, r = ints[0], ints[1], ints[2]
@@ -887,9 +916,12 @@ def _walk_candidates(table: PairTable, order: np.ndarray, cos1: np.ndarray, cos2
     return chosen
 
 
-def _walk_compiled(table: PairTable, order: np.ndarray, cos1: np.ndarray, cos2: np.ndarray,
-                   occupancy: np.ndarray, cfg: GraspConfig) -> list[int]:
+def _walk_compiled(table: PairTable, cos1: np.ndarray, cos2: np.ndarray,
+                   occupancy: np.ndarray | Occupancy, cfg: GraspConfig) -> list[int]:
     """:func:`_walk_candidates` by the C kernel: the plain walk, pads tested as :func:`pads_free`.
+
+    The pairs are taken best first in :func:`ranked_pairs`'s order (score, then search order),
+    popped from a heap: the walk usually ends after a few pairs, so most are never sorted.
 
     The closing directions' angles come from NumPy's arctan2 (as the NumPy walk takes them),
     so the distinctness test sees the very same numbers.
@@ -904,7 +936,7 @@ def _walk_compiled(table: PairTable, order: np.ndarray, cos1: np.ndarray, cos2: 
     depth, across = _pad_axes(cfg.pad_depth_px, cfg.pad_length_px)
     angle = np.arctan2(table.ev_px, table.eu_px)
     return KERNEL.walk(
-        np.ascontiguousarray(order, dtype=np.int64), table.i, table.j, table.points,
+        np.ascontiguousarray(table.score), table.i, table.j, table.points,
         table.eu_px, table.ev_px, table.d_px, np.ascontiguousarray(cos1),
         np.ascontiguousarray(cos2), angle, box, depth, across,
         (box.shape[0], box.shape[1], u0, v0, h, w, cfg.top_k, float(cfg.pad_clearance_px), cfg.pad_length_px / 2.0,
@@ -953,12 +985,11 @@ def plan_grasp(obj: DetectedObject, occupancy: np.ndarray | Occupancy,
     table, cos1, cos2 = _search(obj, cfg, cos_min)
     chosen: list[int] = []
     if len(table.score):
-        order = ranked_pairs(table)
-        if KERNEL is not None:
-            chosen = _walk_compiled(table, order, cos1, cos2, occupancy, cfg)
+        if KERNEL is not None:  # ranks the pairs itself, best first, as ranked_pairs does
+            chosen = _walk_compiled(table, cos1, cos2, occupancy, cfg)
         else:
             probe = _PadProbe(occupancy, table.points, cos_min, cfg)
-            chosen = _walk_candidates(table, order, cos1, cos2, probe, cfg)
+            chosen = _walk_candidates(table, ranked_pairs(table), cos1, cos2, probe, cfg)
     if not chosen:
         return GraspPlan(best=None, candidates=(), reason=_why_none(obj, cos_min, cfg))
     grasps = _make_grasps(table, chosen)

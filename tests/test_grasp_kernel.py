@@ -71,6 +71,8 @@ CONFIGS = {
     "big_pads": {"pad_length_px": 60.0, "pad_depth_px": 30.0, "pad_clearance_px": 0.0},
     "no_pads": {"pad_length_px": 0.0, "pad_depth_px": 0.0},
     "no_rounding": {"round_tangent": False},
+    "short_chords": {"tangent_offset": 1},
+    "long_chords": {"tangent_offset": 12},
 }
 
 
@@ -183,11 +185,8 @@ def test_kernel_refuses_inconsistent_arrays():
     idx = np.zeros(1, np.int64)
     box = np.zeros((4, 4), np.uint8)
     walk_params = (4, 4, 0, 0, 4, 4, 5, 4.0, 13.0, 25.0, 0.17)
-    with pytest.raises(IndexError):
-        KERNEL.walk(np.array([3], np.int64), idx, idx, pts, one, one, one, one, one, one, box,
-                    one, one, walk_params)
     with pytest.raises(ValueError, match="occupancy box"):
-        KERNEL.walk(idx, idx, idx, pts, one, one, one, one, one, one, box[:3], one, one,
+        KERNEL.walk(one, idx, idx, pts, one, one, one, one, one, one, box[:3], one, one,
                     walk_params)
 
 
@@ -244,7 +243,7 @@ def _one_pair_walk(occupancy: Occupancy) -> list[int]:
     one = np.ones(1)
     depth, across = grasp._pad_axes(GCFG.pad_depth_px, GCFG.pad_length_px)
     (u0, v0), (h, w) = occupancy.origin_px, occupancy.frame_shape
-    return KERNEL.walk(np.array([0]), np.array([0]), np.array([1]), pts, np.array([20.0]),
+    return KERNEL.walk(np.array([1.0]), np.array([0]), np.array([1]), pts, np.array([20.0]),
                        np.array([0.0]), np.array([20.0]), one, one, np.array([0.0]),
                        occupancy.box, depth, across,
                        (occupancy.box.shape[0], occupancy.box.shape[1], u0, v0, h, w, 5,
@@ -302,7 +301,51 @@ def test_kernel_refuses_bad_labels_points_and_columns():
     box = np.zeros((4, 4), np.uint8)
     walk_params = (4, 4, 0, 0, 4, 4, 5, 4.0, 13.0, 25.0, 0.17)
     with pytest.raises(ValueError, match="differ in length"):
-        KERNEL.walk(idx, idx, idx, pts, two, one, one, one, one, one, box, one, one, walk_params)
+        KERNEL.walk(one, idx, idx, pts, two, one, one, one, one, one, box, one, one, walk_params)
+    with pytest.raises(ValueError, match="differ in length"):
+        KERNEL.walk(two, idx, idx, pts, one, one, one, one, one, one, box, one, one, walk_params)
     with pytest.raises(IndexError, match="point index"):
-        KERNEL.walk(idx, np.array([10], np.int64), idx, pts, one, one, one, one, one, one, box,
+        KERNEL.walk(one, np.array([10], np.int64), idx, pts, one, one, one, one, one, one, box,
                     one, one, walk_params)
+
+
+@pytest.mark.skipif(KERNEL is None, reason="no compiled kernel")
+@pytest.mark.parametrize("offset", [0.25, 0.5])
+def test_kernel_equals_numpy_on_contours_of_non_integer_points(offset):
+    # Sub-pixel contours (e.g. from a user's own detector): centre sums in NumPy's order.
+    result = detect(_drawn("plate"), CELL.perception)
+    obj = result.target()
+    shifted = dataclasses.replace(obj, outer_px=obj.outer_px + offset,
+                                  holes_px=tuple(h * 1.0 - offset for h in obj.holes_px))
+    cfg = dataclasses.replace(GCFG, round_tangent=False)
+    table = grasp.search_pairs(shifted, cfg)
+    assert len(table.score)
+    _assert_same_table(table, _numpy(lambda: grasp.search_pairs(shifted, cfg)))
+    plan = grasp.plan_grasp(shifted, result.occupancy_box, cfg)
+    assert plan == _numpy(lambda: grasp.plan_grasp(shifted, result.occupancy_box, cfg))
+
+
+@pytest.mark.skipif(KERNEL is None, reason="no compiled kernel")
+def test_chords_wrap_around_a_contour_shorter_than_the_offset():
+    square = np.array([[10, 10], [11, 10], [11, 11], [10, 11]], np.int32)
+    obj = DetectedObject(id=0, kind="single", outer_px=square, holes_px=(),
+                         centroid_px=(10.5, 10.5), area_px=1.0)
+    for k in (1, 3, 4, 9):
+        cfg = dataclasses.replace(GCFG, tangent_offset=k, min_width_px=1.0)
+        table = grasp._search_compiled(obj, cfg, None)[0]
+        _assert_same_table(table, _numpy(lambda: grasp.search_pairs(obj, cfg)))
+        np.testing.assert_array_equal(table.normals, grasp.outward_normals(square, False, cfg))
+
+
+@pytest.mark.skipif(KERNEL is None, reason="no compiled kernel")
+@pytest.mark.parametrize("scene", ("l_shape", "ring", "arc"))
+def test_centre_and_radius_equal_numpys_wherever_the_contour_starts(scene):
+    obj = detect(_drawn(scene), CELL.perception).target()
+    outer = obj.outer_px
+    (cu, cv), _ = grasp.contour_centre(outer)
+    far = int(np.argmax(np.hypot(outer[:, 0] - cu, outer[:, 1] - cv)))
+    for start in (0, far, far + 1, len(outer) - 1):  # the farthest point first, second, last
+        rolled = dataclasses.replace(obj, outer_px=np.ascontiguousarray(np.roll(outer, -start,
+                                                                                axis=0)))
+        *_, centre, rmax = grasp._stack_contours_compiled(rolled, GCFG)
+        assert (centre, rmax) == grasp.contour_centre(rolled.outer_px)
