@@ -17,7 +17,9 @@ Only the bounding box of the ROI's pixels above the threshold, grown by the reac
 and the morphology, is processed: outside it nothing can exceed the threshold after the blur
 and the masked frame stays black through every step, so the result is the same as on the full
 frame (``tests/test_perception.py`` checks it against
-:func:`bt_grasp.grasp_literal.literal_preprocess`, the full-frame thesis version).
+:func:`bt_grasp.grasp_literal.literal_preprocess`, the full-frame thesis version). The result
+keeps the binary image as that box (:class:`Occupancy`, what the planner reads);
+``PerceptionResult.occupancy`` writes out the full frame on first use.
 
 Objects with holes: one hole is the thesis's O-shape (``kind == "double"``). More than one hole
 (a plate with two openings) is kept, all holes listed, and also planned as ``"double"``: each
