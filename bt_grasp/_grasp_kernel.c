@@ -6,6 +6,8 @@
  *   width, the kind's contour rule, the width range, the cone, and the three terms.
  * walk(): the plain candidate walk (bt_grasp.grasp._walk_candidates): pairs best first, a pair
  *   is taken when it is distinct from every pair taken before and both finger pads are free.
+ * geometry(): the per-point inputs (chords, outward normals, the outer contour's centre and
+ *   radius: bt_grasp.grasp._stack_contours, _centre_radius).
  *
  * Why C: after two NumPy passes the search was bound by NumPy's per-call overhead (about a
  * microsecond per call, dozens of calls per object), not by arithmetic.

@@ -55,7 +55,8 @@ loop-by-loop reference, which must agree exactly):
    The rectangle is sampled at least once per pixel in both directions (``floor(x + 0.5)``
    to a pixel); pixels outside the frame count as free (nothing can be seen there).
 
-**Implementation.** The search and the candidate walk run in a small C kernel
+**Implementation.** The search, the candidate walk and the per-point geometry (chords,
+normals, centre) run in a small C kernel
 (``bt_grasp/_grasp_kernel.c``, built by ``pip install``), which loops over rotations, rows and
 pairs with every expression in the NumPy code's evaluation order: the same pairs, the same
 order, the same doubles (``tests/test_grasp_kernel.py``). The NumPy code below stays, as the
@@ -82,6 +83,10 @@ from bt_grasp.errors import PlanningError
 from bt_grasp.perception import DetectedObject, Occupancy
 
 METHOD = "novel"
+RAD_TO_DEG = 180.0 / math.pi
+DEG_TO_RAD = math.pi / 180.0
+_WALK_WINDOW = 16  # pending pairs one round of the candidate walk looks at
+_WALK_EXTRA = 10  # pairs a round tests beyond the chain once a blocked pad was seen (doubles)
 _KERNEL_COLUMNS = 12  # the C kernel's output columns (bt_grasp/_grasp_kernel.c)
 
 
@@ -107,10 +112,6 @@ KERNEL = _load_kernel()
 def implementation() -> str:
     """Which code runs the search: "C kernel" or "NumPy"."""
     return "C kernel" if KERNEL is not None else "NumPy"
-RAD_TO_DEG = 180.0 / math.pi
-DEG_TO_RAD = math.pi / 180.0
-_WALK_WINDOW = 16  # pending pairs one round of the candidate walk looks at
-_WALK_EXTRA = 10  # pairs a round tests beyond the chain once a blocked pad was seen (doubles)
 
 
 @dataclass(frozen=True)
