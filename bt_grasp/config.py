@@ -247,8 +247,25 @@ class KinematicsConfig:
     reach_x_cells: int = 24
     reach_y_cells: int = 4
     reach_yaw_count: int = 9
+    # The arm's posture at a pick (bt_grasp.motion.plan_pick): the IK's configuration above
+    # the grasp is also moved along the arm's self-motion (the TCP pose held) towards
+    # posture_target_rad, each joint weighted by posture_weights, and the faster of the two
+    # picks is taken. The default turns joint 3 to 0, the elbow up in the arm's plane: near
+    # the base the nearest IK posture can twist the elbow sideways, where a 13 cm descent is
+    # a long joint motion (picks took up to 20 s of arm motion there, 4-6 s with this).
+    # posture_steps = 0 turns it off.
+    posture_weights: tuple[float, ...] = (0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0)
+    posture_target_rad: tuple[float, ...] = (0.0,) * 7
+    posture_steps: int = 40  # null-space steps, each followed by a re-convergence on the pose
+    posture_gain: float = 0.5  # fraction of the remaining posture error per step
 
     def __post_init__(self) -> None:
+        _require(len(self.posture_weights) == 7, "posture_weights", "must have 7 joint values")
+        _require(all(w >= 0 for w in self.posture_weights), "posture_weights", "must be >= 0")
+        _require(len(self.posture_target_rad) == 7, "posture_target_rad",
+                 "must have 7 joint values")
+        _require(self.posture_steps >= 0, "posture_steps", "must be >= 0")
+        _require(0.0 < self.posture_gain <= 1.0, "posture_gain", "must be in (0, 1]")
         _require(self.position_tolerance_m > 0, "position_tolerance_m", "must be > 0")
         _require(self.yaw_tolerance_rad > 0, "yaw_tolerance_rad", "must be > 0")
         _require(self.max_iterations >= 1, "max_iterations", "must be >= 1")

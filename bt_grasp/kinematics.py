@@ -362,6 +362,41 @@ class IKSolver:
                 q = np.minimum(np.maximum(q_prev + dq_fixed + dq_free, lo), hi)
             it += 1
 
+    def toward_posture(self, q: np.ndarray, T_target: pin.SE3) -> np.ndarray:
+        """q moved along the arm's self-motion towards the configured posture, the pose kept.
+
+        A 7-joint arm reaches a pose along a one-parameter family of configurations (its
+        self-motion: the elbow swinging about the shoulder-wrist line). Each step projects
+        ``posture_gain * W (posture_target - q)`` into the null space of the TCP Jacobian
+        (a motion that leaves the TCP where it is, to first order), then re-converges on
+        ``T_target`` with the DLS run; it stops when the steps become negligible or a
+        re-convergence fails, and returns the last configuration that reached the pose
+        (``q`` itself when none did). Every configuration is within the joint limits.
+        ``q`` must reach ``T_target``.
+        """
+        cfg = self.cfg
+        q = self._check_q(q, "q")
+        weights = np.asarray(cfg.posture_weights, dtype=float)
+        target = np.asarray(cfg.posture_target_rad, dtype=float)
+        if len(weights) != len(q) or len(target) != len(q):
+            raise PlanningError(f"kinematics.posture_weights / posture_target_rad need "
+                                f"{len(q)} joint values")
+        model, data, fid = self._model, self._data, self._frame_id
+        eye = np.eye(len(q))
+        for _ in range(cfg.posture_steps):
+            pin.computeJointJacobians(model, data, q)
+            pin.updateFramePlacement(model, data, fid)
+            J = pin.getFrameJacobian(model, data, fid, pin.LOCAL)
+            dq = (eye - np.linalg.pinv(J) @ J) @ (cfg.posture_gain * weights * (target - q))
+            if float(np.max(np.abs(dq))) < 1e-4:
+                break
+            attempt = self._dls(T_target, np.minimum(np.maximum(q + dq, self.q_lower_rad),
+                                                     self.q_upper_rad))
+            if not attempt.converged:
+                break
+            q = attempt.q
+        return q
+
     def _check_q(self, q: np.ndarray, name: str) -> np.ndarray:
         q = np.asarray(q, dtype=float)
         if q.shape != (self._model.nq,):

@@ -429,6 +429,13 @@ class PickPlan:
     yaw_used_rad: float
     ik_reason: str = ""  # the IK's reason when the IK was what failed ("" otherwise)
 
+    @property
+    def duration_s(self) -> float:
+        """Approach, descent and lift together (0 for a failed plan)."""
+        if not self.ok:
+            return 0.0
+        return self.approach.duration_s + self.descend.duration_s + self.lift.duration_s
+
 
 def pick_heights_m(kin: KinematicsConfig) -> tuple[float, float, float]:
     """TCP z (base frame) above the grasp, at the grasp and after the lift.
@@ -458,6 +465,7 @@ def plan_pick(solver: IKSolver, q_current: np.ndarray, grasp, kin: KinematicsCon
         return PickPlan(False, f"IK {first.reason} above the grasp", None, None, None, None, yaw,
                         first.reason)
     failures = []
+    limits = JointLimits.panda(mot, solver.q_lower_rad, solver.q_upper_rad)
     for yaw_try in (first.yaw_used_rad, equivalent_yaw(first.yaw_used_rad)):
         if yaw_try == first.yaw_used_rad:
             above = first
@@ -466,18 +474,32 @@ def plan_pick(solver: IKSolver, q_current: np.ndarray, grasp, kin: KinematicsCon
             if not above.ok:
                 failures.append((f"IK {above.reason} above the grasp", above.reason))
                 continue
-        descend = plan_vertical(solver, above.q_rad, x, y, z_above, z_grasp, yaw_try, mot, dt_s)
-        if not descend.ok:
-            failures.append((f"descend: {descend.reason}", descend.ik_reason))
-            continue
-        lift = plan_vertical(solver, descend.q_end, x, y, z_grasp, z_lift, yaw_try, mot, dt_s)
-        if not lift.ok:
-            failures.append((f"lift: {lift.reason}", lift.ik_reason))
-            continue
-        approach = plan_joint_motion(q_current, above.q_rad, mot, dt_s,
-                                     JointLimits.panda(mot, solver.q_lower_rad, solver.q_upper_rad))
-        return PickPlan(True, "", approach, descend.trajectory, lift.trajectory,
-                        descend.q_end, yaw_try, "")
+        # Two postures above the grasp: the IK's (nearest the current configuration) and
+        # the same pose with the arm turned towards the preferred posture (its self-motion,
+        # see IKSolver.toward_posture). The faster pick of the two is taken.
+        postures = [above.q_rad]
+        if kin.posture_steps:
+            turned = solver.toward_posture(above.q_rad, top_down_pose(x, y, z_above, yaw_try))
+            if float(np.max(np.abs(turned - above.q_rad))) > 1e-3:
+                postures.append(turned)
+        best = None
+        for q_above in postures:
+            descend = plan_vertical(solver, q_above, x, y, z_above, z_grasp, yaw_try, mot, dt_s)
+            if not descend.ok:
+                failures.append((f"descend: {descend.reason}", descend.ik_reason))
+                continue
+            lift = plan_vertical(solver, descend.q_end, x, y, z_grasp, z_lift, yaw_try, mot,
+                                 dt_s)
+            if not lift.ok:
+                failures.append((f"lift: {lift.reason}", lift.ik_reason))
+                continue
+            approach = plan_joint_motion(q_current, q_above, mot, dt_s, limits)
+            plan = PickPlan(True, "", approach, descend.trajectory, lift.trajectory,
+                            descend.q_end, yaw_try, "")
+            if best is None or plan.duration_s < best.duration_s:
+                best = plan
+        if best is not None:
+            return best
     reason, ik_reason = failures[0]
     return PickPlan(False, reason, None, None, None, None, first.yaw_used_rad, ik_reason)
 

@@ -272,3 +272,76 @@ def test_a_start_far_past_a_limit_is_refused_naming_the_joint():
     q_start[1] = arm.q_lower_rad[1] - 10 * cfg.measured_limit_tolerance_rad
     with pytest.raises(MotionError, match="joint 2 at .* beyond its limits"):
         plan_joint_motion(q_start, Q_READY, cfg, limits=lim)
+
+
+# --------------------------------------------------------------------------- posture
+# Near the base, where the nearest IK posture twists the elbow: measured 8.7-21.8 s of arm
+# motion for these picks from the ready pose with it, 4.0-5.2 s with the elbow turned up.
+NEAR_BASE = [(-0.135, 0.403, -1.57), (0.028, 0.375, 0.52), (0.028, 0.403, 0.52),
+             (0.191, 0.375, 0.0)]
+
+
+@pytest.mark.parametrize("x, y, yaw", NEAR_BASE + [(0.35, 0.45, 0.0), (-0.4, 0.5, 1.0)])
+def test_toward_posture_keeps_the_pose_and_the_limits_and_never_turns_away(solver, x, y, yaw):
+    z_above = pick_heights_m(KIN)[0]
+    above = solver.solve(x, y, z_above, yaw, Q_READY)
+    assert above.ok, above.reason
+    T = top_down_pose(x, y, z_above, above.yaw_used_rad)
+    turned = solver.toward_posture(above.q_rad, T)
+    assert solver.within_limits(turned)
+    err = pin.log6(solver.fk_pose(turned).actInv(T)).vector
+    assert np.linalg.norm(err[:3]) <= KIN.position_tolerance_m
+    assert np.linalg.norm(err[3:]) <= KIN.yaw_tolerance_rad
+    w, target = np.array(KIN.posture_weights), np.array(KIN.posture_target_rad)
+    before, after = (np.abs(w * (q - target)).sum() for q in (above.q_rad, turned))
+    assert after <= before + 1e-9
+    if (x, y, yaw) in NEAR_BASE:
+        assert after < 0.5 * before  # joint 3 turned most of the way to 0
+
+
+def test_toward_posture_does_nothing_with_no_steps_or_at_the_posture(solver):
+    z_above = pick_heights_m(KIN)[0]
+    above = solver.solve(0.028, 0.403, z_above, 0.52, Q_READY)
+    T = top_down_pose(0.028, 0.403, z_above, above.yaw_used_rad)
+    off = IKSolver(solver.arm, dataclasses.replace(KIN, posture_steps=0))
+    np.testing.assert_array_equal(off.toward_posture(above.q_rad, T), above.q_rad)
+    turned = solver.toward_posture(above.q_rad, T)
+    again = solver.toward_posture(turned, T)
+    assert np.max(np.abs(again - turned)) < 1e-3
+
+
+@pytest.mark.parametrize("x, y, yaw", NEAR_BASE)
+def test_near_the_base_the_pick_takes_the_faster_posture(solver, limits, x, y, yaw):
+    g = RobotGrasp(x_m=x, y_m=y, yaw_rad=yaw, oz_rad=math.pi + yaw, width_m=0.05)
+    plan = plan_pick(solver, Q_READY, g, KIN, MOT)
+    nearest = plan_pick(IKSolver(solver.arm, dataclasses.replace(KIN, posture_steps=0)),
+                        Q_READY, g, dataclasses.replace(KIN, posture_steps=0), MOT)
+    assert plan.ok and nearest.ok
+    assert plan.duration_s <= nearest.duration_s + 1e-9
+    assert plan.duration_s < 0.5 * nearest.duration_s
+    assert plan.duration_s < 6.0
+    for traj in (plan.approach, plan.descend, plan.lift):
+        assert_within_limits(traj, limits)
+    np.testing.assert_allclose(solver.fk(plan.q_grasp)[0], [x, y, pick_heights_m(KIN)[1]],
+                               atol=POS_ATOL_M)
+
+
+def test_posture_settings_are_checked():
+    for bad in ({"posture_weights": (1.0,) * 6}, {"posture_weights": (-1.0,) + (0.0,) * 6},
+                {"posture_target_rad": (0.0,) * 8}, {"posture_steps": -1},
+                {"posture_gain": 0.0}, {"posture_gain": 1.5}):
+        with pytest.raises(Exception, match=next(iter(bad))):
+            dataclasses.replace(KIN, **bad)
+
+
+@pytest.mark.parametrize("x, y", [(-0.3, 0.4), (0.028, 0.5), (0.35, 0.45), (0.55, 0.4)])
+def test_the_turned_posture_is_never_slower(solver, x, y):
+    off_kin = dataclasses.replace(KIN, posture_steps=0)
+    off = IKSolver(solver.arm, off_kin)
+    for yaw in (-1.2, 0.0, 0.9):
+        g = RobotGrasp(x_m=x, y_m=y, yaw_rad=yaw, oz_rad=math.pi + yaw, width_m=0.05)
+        plan, nearest = plan_pick(solver, Q_READY, g, KIN, MOT), plan_pick(off, Q_READY, g,
+                                                                             off_kin, MOT)
+        assert plan.ok or not nearest.ok  # a second posture can only add a way
+        if nearest.ok:
+            assert plan.duration_s <= nearest.duration_s + 1e-9
