@@ -22,6 +22,10 @@ The solver is bounded and explains itself (:class:`IKResult`):
 Failures say why: ``out_of_reach``, ``joint_limits`` (the best attempt ended pinned against a
 limit it was pushing into) or ``no_convergence``.
 
+:meth:`IKSolver.toward_posture` moves a solution along the arm's self-motion (the null space
+of the TCP Jacobian, the pose held) towards a preferred posture: the pick planner uses it to
+offer the elbow-up posture beside the nearest one.
+
 An :class:`IKSolver` owns a Pinocchio ``Data`` buffer: one solver per thread.
 """
 from __future__ import annotations

@@ -20,7 +20,8 @@ the joint position, velocity and acceleration limits before they are handed out:
   joint limits. Straightness is verified, not assumed: the TCP of every sample is computed
   by forward kinematics and must stay within ``path_tolerance_m`` of the line.
 
-:func:`plan_pick` chains current -> above the grasp (joint motion) -> descend -> lift;
+:func:`plan_pick` chains current -> above the grasp (joint motion) -> descend -> lift, from
+the faster of two postures above the grasp (the IK's and the elbow turned up);
 :func:`plan_place` moves to the release pose.
 """
 from __future__ import annotations
@@ -451,7 +452,9 @@ def plan_pick(solver: IKSolver, q_current: np.ndarray, grasp, kin: KinematicsCon
     """Plan the three motions of a top-down pick of ``grasp`` (a RobotGrasp: x_m, y_m, yaw_rad).
 
     Both yaws of the parallel gripper are candidates: the nearer one first (the IK's choice),
-    the other when the first one's descent or lift cannot be planned.
+    the other when the first one's descent or lift cannot be planned. For each yaw two
+    postures above the grasp are planned, the IK's and the same pose turned towards
+    ``kin.posture_*`` (:meth:`IKSolver.toward_posture`), and the faster pick is taken.
     """
     q_current = _check_q(q_current, "q_current")
     x, y, yaw = float(grasp.x_m), float(grasp.y_m), float(grasp.yaw_rad)
