@@ -345,3 +345,15 @@ def test_the_turned_posture_is_never_slower(solver, x, y):
         assert plan.ok or not nearest.ok  # a second posture can only add a way
         if nearest.ok:
             assert plan.duration_s <= nearest.duration_s + 1e-9
+
+
+def test_the_motion_benchmark_compares_both_postures(capsys):
+    from bt_grasp.bench.__main__ import main as bench_main
+    assert bench_main(["motion", "--x-cells", "3", "--y-cells", "2", "--yaws", "2", "--json"]) == 0
+    import json
+    report = json.loads(capsys.readouterr().out)
+    assert report["picks_compared"] > 0
+    two, near = report["rows"]["two postures"], report["rows"]["nearest posture only"]
+    assert two["pick_motion_s"]["max"] <= near["pick_motion_s"]["max"] + 1e-9
+    assert two["pick_motion_s"]["mean"] <= near["pick_motion_s"]["mean"] + 1e-9
+    assert 0 <= report["pick_and_place_slower_with_two_postures"] <= report["picks_compared"]

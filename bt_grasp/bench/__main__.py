@@ -12,6 +12,7 @@ BENCH_MODULES = (
     "ik",
     "plan",
     "tree",
+    "motion",
 )
 
 
