@@ -124,7 +124,7 @@ def pair_terms_on_contour(outer_px: np.ndarray, p1: np.ndarray, p2: np.ndarray,
                       float(theta[i1]), float(theta[i2]), centre, r_max, cfg)
 
 
-def plan_grasp_baseline(obj, occupancy: np.ndarray, cfg: GraspConfig,
+def plan_grasp_baseline(obj, occupancy, cfg: GraspConfig,
                         baseline: BaselineConfig | None = None) -> GraspPlan:
     """The previous work's grasp of one detected object; ``occupancy`` is unused (kept for the
     common planner signature: the baseline never looked at neighbours)."""

@@ -137,8 +137,7 @@ def processing_margin_px(cfg: PerceptionConfig) -> int:
     return blur + erode + dilate + 1
 
 
-def _process_box(image: np.ndarray, cfg: PerceptionConfig,
-                 out: np.ndarray | None = None) -> tuple[np.ndarray, int, int]:
+def _process_box(image: np.ndarray, cfg: PerceptionConfig) -> tuple[np.ndarray, int, int]:
     """Binary image of the part of the frame that can hold objects, and its origin (u, v).
 
     The Gaussian blur averages with non-negative weights that sum to one, so a pixel can come
@@ -146,9 +145,7 @@ def _process_box(image: np.ndarray, cfg: PerceptionConfig,
     the bounding box of the ROI's pixels above the threshold, grown by the steps' reach, can
     become object: that box (at most the ROI's, grown) is all that is processed. Its borders
     see only pixels at or below the threshold, in the frame as in the box, which stay black.
-    With ``out`` (a black frame of the image's shape) the last step writes the box straight
-    into it, and the binary image returned is that view of ``out``. ``image`` must have
-    passed :func:`check_image`.
+    ``image`` must have passed :func:`check_image`.
     """
     h, w = image.shape
     u0, v0, u1, v1 = roi_box(image.shape, cfg)
@@ -164,9 +161,7 @@ def _process_box(image: np.ndarray, cfg: PerceptionConfig,
     # Step 1: everything outside the ROI is black (the thesis's black rectangles).
     iu0, iv0, iu1, iv1 = max(bu0, u0), max(bv0, v0), min(bu1, u1), min(bv1, v1)
     work[iv0 - bv0:iv1 - bv0, iu0 - bu0:iu1 - bu0] = image[iv0:iv1, iu0:iu1]
-    dst = None if out is None else out[bv0:bv1, bu0:bu1]
-    binary = _binarise_into(work, cfg, dst)
-    return binary, bu0, bv0
+    return _binarise_box(work, cfg), bu0, bv0
 
 
 def _binarise(masked: np.ndarray, cfg: PerceptionConfig) -> np.ndarray:
@@ -183,15 +178,12 @@ def _binarise(masked: np.ndarray, cfg: PerceptionConfig) -> np.ndarray:
     return binary
 
 
-def _binarise_into(masked: np.ndarray, cfg: PerceptionConfig,
-                   dst: np.ndarray | None) -> np.ndarray:
+def _binarise_box(masked: np.ndarray, cfg: PerceptionConfig) -> np.ndarray:
     """:func:`_binarise` with fewer passes and copies, the same pixels.
 
     The threshold runs in place on the blurred image. With the same kernel and iterations
     both ways the erosions and dilations are one ``cv2.morphologyEx(MORPH_OPEN)`` call, which
-    is exactly those steps in that order. With ``dst`` (an array of ``masked``'s shape, e.g.
-    a view of a frame; OpenCV writes into a strided view in place) the last step writes
-    there and ``dst`` is returned.
+    is exactly those steps in that order.
     """
     k = cfg.blur_kernel_px
     binary = cv2.GaussianBlur(masked, (k, k), cfg.blur_sigma_px)
@@ -199,26 +191,21 @@ def _binarise_into(masked: np.ndarray, cfg: PerceptionConfig,
     erode, dilate = cfg.erode_iterations, cfg.dilate_iterations
     if erode and erode == dilate and cfg.erode_kernel_px == cfg.dilate_kernel_px:
         kernel = np.ones((cfg.erode_kernel_px, cfg.erode_kernel_px), np.uint8)
-        return cv2.morphologyEx(binary, cv2.MORPH_OPEN, kernel, dst=dst, iterations=erode)
+        return cv2.morphologyEx(binary, cv2.MORPH_OPEN, kernel, iterations=erode)
     if erode:
         kernel = np.ones((cfg.erode_kernel_px, cfg.erode_kernel_px), np.uint8)
         binary = cv2.erode(binary, kernel, iterations=erode)
     if dilate:
         kernel = np.ones((cfg.dilate_kernel_px, cfg.dilate_kernel_px), np.uint8)
-        binary = cv2.dilate(binary, kernel, dst=dst, iterations=dilate)
-    if dst is not None and binary is not dst:
-        dst[...] = binary
-        binary = dst
+        binary = cv2.dilate(binary, kernel, iterations=dilate)
     return binary
 
 
 def preprocess(image: np.ndarray, cfg: PerceptionConfig) -> np.ndarray:
     """Steps 1-4: the full-frame binary occupancy image (uint8, 255 = object)."""
     check_image(image)
-    # A fresh black frame; the box's last step writes into it (no copy of the box).
-    out = np.zeros(image.shape, np.uint8)
-    _process_box(image, cfg, out)
-    return out
+    binary, bu0, bv0 = _process_box(image, cfg)
+    return Occupancy(binary, (bu0, bv0), image.shape).full()
 
 
 def _point_mean(pts: np.ndarray) -> tuple[float, float]:

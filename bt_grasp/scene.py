@@ -50,7 +50,7 @@ def plan_object(obj: DetectedObject, perception: PerceptionResult, cfg: CellConf
     if method == "novel":
         return plan_grasp(obj, perception.occupancy_box, cfg.grasp)
     if method == "baseline":
-        return plan_grasp_baseline(obj, perception.occupancy, cfg.grasp, cfg.baseline)
+        return plan_grasp_baseline(obj, perception.occupancy_box, cfg.grasp, cfg.baseline)
     raise InputError(f"method: '{method}' is not one of {', '.join(METHODS)}")
 
 
