@@ -70,6 +70,7 @@ again at another rotation, is not a new candidate).
 """
 from __future__ import annotations
 
+import contextlib
 import functools
 import math
 import os
@@ -112,6 +113,17 @@ KERNEL = _load_kernel()
 def implementation() -> str:
     """Which code runs the search: "C kernel" or "NumPy"."""
     return "C kernel" if KERNEL is not None else "NumPy"
+
+
+@contextlib.contextmanager
+def numpy_search():
+    """Within the block the search runs in NumPy, not in the kernel (to compare the two)."""
+    global KERNEL
+    saved, KERNEL = KERNEL, None
+    try:
+        yield
+    finally:
+        KERNEL = saved
 
 
 @dataclass(frozen=True)
@@ -538,8 +550,7 @@ def _search_compiled(obj: DetectedObject, cfg: GraspConfig, cos_min: float | Non
     rot, ct, st = _rotations(cfg.rotations)
     lim = _facing_limit(cfg) if cos_min is not None else None
     w1, w2, w3 = object_weights(obj, cfg)
-    du_lo = math.sqrt(max(cfg.min_width_px ** 2 - 1.0, 0.0)) - 1e-6
-    du_hi = cfg.max_width_px + 1e-6
+    du_lo, du_hi = _gap_band(cfg)
     params = (centre[0], centre[1], rmax, n_contours, int(double), cfg.max_points_per_row,
               int(lim is not None), lim or 0.0, int(cos_min is not None),
               0.0 if cos_min is None else cos_min, float(cfg.min_width_px),
@@ -559,6 +570,16 @@ def _search_compiled(obj: DetectedObject, cfg: GraspConfig, cos_min: float | Non
     return table, cos1, cos2
 
 
+def _gap_band(cfg: GraspConfig) -> tuple[float, float]:
+    """(lo, hi): a pair of one row can be in width only if lo < rotated-u gap <= hi.
+
+    Two points of one row are less than 1 px apart in rotated v, so d >= min_width_px needs
+    a gap above sqrt(min^2 - 1) and d <= max_width_px a gap of at most max (1e-6 to spare
+    for rounding). Only a pre-filter: the exact test on d follows.
+    """
+    return math.sqrt(max(cfg.min_width_px ** 2 - 1.0, 0.0)) - 1e-6, cfg.max_width_px + 1e-6
+
+
 def _row_pairs(group: np.ndarray, qu: np.ndarray, flat: np.ndarray | None, cfg: GraspConfig):
     """Entries sorted into the search order and the pairs of each row that may be in width.
 
@@ -566,12 +587,9 @@ def _row_pairs(group: np.ndarray, qu: np.ndarray, flat: np.ndarray | None, cfg: 
     maps kept entries to (rotation * m + point) (None: all kept). Returns the sorted groups,
     rotated u's and entries (rotation * m + point), and the pairs (a, b), a < b, as positions in that order,
     lexicographic in (a, b): every pair of a row whose rotated-u gap can hold a width in
-    ``[min_width_px, max_width_px]`` (two points of one row are less than 1 px apart in
-    rotated v, so d >= min needs a gap above sqrt(min^2 - 1) and d <= max a gap of at most
-    max). This only drops pairs early; the exact test on d follows.
+    ``[min_width_px, max_width_px]`` (:func:`_gap_band`).
     """
-    du_lo = math.sqrt(max(cfg.min_width_px ** 2 - 1.0, 0.0)) - 1e-6
-    du_hi = cfg.max_width_px + 1e-6
+    du_lo, du_hi = _gap_band(cfg)
     n = len(qu)
     if n < 2:
         empty = np.zeros(0, np.int64)
@@ -706,13 +724,8 @@ class _PadProbe:
                            + cfg.pad_length_px / 2.0 * math.sqrt(max(1.0 - c * c, 0.0)) / c)
         along = self._start_cap + cfg.pad_depth_px
         reach = int(math.ceil(math.hypot(along, cfg.pad_length_px / 2.0))) + 2
-        boxed = isinstance(occupancy, Occupancy)
-        if boxed:  # the image is its box, placed at its origin; black elsewhere
-            src, (su0, sv0) = occupancy.box, occupancy.origin_px
-            h, w = occupancy.frame_shape
-        else:
-            src, (su0, sv0) = occupancy, (0, 0)
-            h, w = occupancy.shape
+        boxed = isinstance(occupancy, Occupancy)  # its box at its origin, black elsewhere
+        src, (su0, sv0), (h, w) = _box_of(occupancy)
         (u0, v0), (u1, v1) = points.min(axis=0).tolist(), points.max(axis=0).tolist()
         u0, v0 = int(u0) - reach, int(v0) - reach
         u1, v1 = int(u1) + reach + 1, int(v1) + reach + 1
@@ -824,9 +837,16 @@ def _distinct(mid: np.ndarray, angle: np.ndarray | float, other_mid: np.ndarray,
 
 
 def _check_occupancy(occupancy: np.ndarray | Occupancy) -> None:
-    box = occupancy.box if isinstance(occupancy, Occupancy) else occupancy
+    box = _box_of(occupancy)[0]
     if not isinstance(box, np.ndarray) or box.ndim != 2:
         raise PlanningError("occupancy: expected a 2-D binary image")
+
+
+def _box_of(occupancy: np.ndarray | Occupancy):
+    """(box, (u0, v0), (height, width)) of either form: a full frame is its own box at (0, 0)."""
+    if isinstance(occupancy, Occupancy):
+        return occupancy.box, occupancy.origin_px, occupancy.frame_shape
+    return occupancy, (0, 0), getattr(occupancy, "shape", None)
 
 
 def ranked_pairs(table: PairTable, among: np.ndarray | None = None) -> np.ndarray:
@@ -927,10 +947,7 @@ def _walk_compiled(table: PairTable, cos1: np.ndarray, cos2: np.ndarray,
     The closing directions' angles come from NumPy's arctan2 (as the NumPy walk takes them),
     so the distinctness test sees the very same numbers.
     """
-    if isinstance(occupancy, Occupancy):
-        box, (u0, v0), (h, w) = occupancy.box, occupancy.origin_px, occupancy.frame_shape
-    else:
-        box, (u0, v0), (h, w) = occupancy, (0, 0), occupancy.shape
+    box, (u0, v0), (h, w) = _box_of(occupancy)
     if box.dtype not in (np.uint8, np.bool_):
         box = (box != 0).view(np.uint8)
     box = np.ascontiguousarray(box)

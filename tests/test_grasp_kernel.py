@@ -77,12 +77,8 @@ CONFIGS = {
 
 
 def _numpy(fn):
-    saved = grasp.KERNEL
-    grasp.KERNEL = None
-    try:
+    with grasp.numpy_search():
         return fn()
-    finally:
-        grasp.KERNEL = saved
 
 
 def _assert_same_table(a: grasp.PairTable, b: grasp.PairTable) -> None:

@@ -70,12 +70,8 @@ def _novel(img: np.ndarray, cfg: CellConfig):
 
 def _novel_numpy(img: np.ndarray, cfg: CellConfig):
     """:func:`_novel` with the NumPy search instead of the C kernel (the same results)."""
-    saved = grasp.KERNEL
-    grasp.KERNEL = None
-    try:
+    with grasp.numpy_search():
         return _novel(img, cfg)
-    finally:
-        grasp.KERNEL = saved
 
 
 def _novel_thesis_only(img: np.ndarray, cfg: CellConfig):
