@@ -141,3 +141,41 @@ def random_scene(seed: int, n_objects: int = 4, roi_px: tuple[int, int, int, int
         img = add_noise(img, noise_std, seed)
     return img
 
+
+
+DRAWN_SCENES = ("disc", "box", "flat_box", "ring", "arc", "l_shape", "plate", "crowded", "noisy")
+
+
+def drawn_scene(name: str) -> np.ndarray:
+    """One of the tests' named one-object (or crowded) frames, drawn at the belt's centre.
+
+    ``box`` is tilted by 35 degrees, ``flat_box`` is axis-aligned (long flat sides, whose rows
+    the search's row filter skips), ``plate`` has two holes, ``crowded`` is a disc between two
+    boxes close enough to block finger pads, ``noisy`` a box under sensor noise and salt.
+    """
+    img = blank_frame()
+    c = belt_centre()
+    if name == "disc":
+        draw_disc(img, c, 33)
+    elif name == "box":
+        draw_box(img, c, (90, 40), 35)
+    elif name == "flat_box":
+        draw_box(img, c, (90, 40), 0)
+    elif name == "ring":
+        draw_ring(img, c, 62, 37)
+    elif name == "arc":
+        draw_arc(img, c, 45, 18, 30, 300)
+    elif name == "l_shape":
+        draw_l_shape(img, (c[0] - 45, c[1] - 45), 90, 35)
+    elif name == "plate":
+        draw_plate_with_holes(img, c, (170, 100), [((-42, 0), 28), ((42, 0), 28)], 8)
+    elif name == "crowded":
+        draw_disc(img, c, 30)
+        draw_box(img, (c[0] + 52, c[1]), (30, 70), 0)
+        draw_box(img, (c[0] - 50, c[1] + 10), (25, 60), 20)
+    elif name == "noisy":
+        draw_box(img, c, (70, 45), 100)
+        img = add_noise(img, 6.0, seed=4, salt_fraction=0.002)
+    else:
+        raise ValueError(f"no drawn scene {name!r}; one of {', '.join(DRAWN_SCENES)}")
+    return img

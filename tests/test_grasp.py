@@ -17,9 +17,8 @@ from bt_grasp.grasp import (contact_cosines, is_distinct, outward_normals, pad_s
                             tangent_angles_deg, thesis_best_index)
 from bt_grasp.grasp_literal import literal_feasible_best, literal_search
 from bt_grasp.perception import detect
-from bt_grasp.testing_scenes import (add_noise, belt_centre, blank_frame, draw_arc, draw_box,
-                                     draw_disc, draw_l_shape, draw_plate_with_holes, draw_ring,
-                                     random_scene)
+from bt_grasp.testing_scenes import (belt_centre, blank_frame, draw_box, draw_disc, draw_ring,
+                                     drawn_scene, random_scene)
 
 CELL = CellConfig()
 GCFG = CELL.grasp
@@ -28,29 +27,6 @@ WIDTH_ATOL_PX = 2.5
 ANGLE_ATOL_RAD = math.radians(12.0)  # half the 20 degree search step, plus the pixel grid
 NORMAL_EST_TOL_DEG = 8.0  # independent normal estimate (local PCA) vs the +-5 chord
 PAD_SHRINK_PX = 1.0  # the rasterised pad box is shrunk so pixel rounding cannot disagree
-
-
-def _scene(name: str) -> np.ndarray:
-    img = blank_frame()
-    c = belt_centre()
-    if name == "disc":
-        draw_disc(img, c, 33)
-    elif name == "box":
-        draw_box(img, c, (90, 40), 35)
-    elif name == "ring":
-        draw_ring(img, c, 62, 37)
-    elif name == "arc":
-        draw_arc(img, c, 45, 18, 30, 300)
-    elif name == "l_shape":
-        draw_l_shape(img, (c[0] - 45, c[1] - 45), 90, 35)
-    elif name == "plate":
-        draw_plate_with_holes(img, c, (170, 100), [((-42, 0), 28), ((42, 0), 28)], 8)
-    elif name == "noisy":
-        draw_box(img, c, (70, 45), 100)
-        img = add_noise(img, 6.0, seed=4, salt_fraction=0.002)
-    else:
-        raise ValueError(name)
-    return img
 
 
 SCENES = ("disc", "box", "ring", "arc", "l_shape", "plate", "noisy")
@@ -71,7 +47,7 @@ def _all_plans(img: np.ndarray, cfg: GraspConfig = GCFG):
 @pytest.mark.parametrize("rotations", [9, 7])
 @pytest.mark.parametrize("name", SCENES)
 def test_vectorised_search_scores_exactly_the_pairs_of_the_literal_loops(name, rotations):
-    obj, _ = _target(_scene(name))
+    obj, _ = _target(drawn_scene(name))
     cfg = dataclasses.replace(GCFG, rotations=rotations)
     table = search_pairs(obj, cfg)
     contours = [tuple(map(tuple, c.tolist())) for c in obj.contours]
@@ -89,7 +65,7 @@ def test_vectorised_search_scores_exactly_the_pairs_of_the_literal_loops(name, r
 
 @pytest.mark.parametrize("name", SCENES)
 def test_feasible_best_equals_the_literal_loops(name):
-    obj, result = _target(_scene(name))
+    obj, result = _target(drawn_scene(name))
     plan = plan_grasp(obj, result.occupancy, GCFG)
     contours = [tuple(map(tuple, c.tolist())) for c in obj.contours]
     lit = literal_feasible_best(contours, obj.kind == "double", result.occupancy, GCFG)
@@ -169,7 +145,7 @@ def test_every_candidate_lies_on_the_boundary_and_is_feasible(seed):
 
 @pytest.mark.parametrize("name", SCENES)
 def test_candidates_are_best_first_distinct_and_at_most_top_k(name):
-    obj, result = _target(_scene(name))
+    obj, result = _target(drawn_scene(name))
     plan = plan_grasp(obj, result.occupancy, GCFG)
     assert plan.best is plan.candidates[0]
     assert 1 <= len(plan.candidates) <= GCFG.top_k
@@ -223,7 +199,7 @@ def test_candidates_are_those_of_the_plain_best_first_walk(seed, top_k):
 
 
 def test_the_same_pair_a_pixel_over_is_not_distinct():
-    obj, result = _target(_scene("disc"))
+    obj, result = _target(drawn_scene("disc"))
     g = plan_grasp(obj, result.occupancy, GCFG).best
     moved = dataclasses.replace(g, center_px=(g.center_px[0] + 1, g.center_px[1]),
                                 angle_px_rad=g.angle_px_rad + math.radians(2) + math.pi)
@@ -234,7 +210,7 @@ def test_the_same_pair_a_pixel_over_is_not_distinct():
 
 def test_rotations_are_the_thesis_linspace():
     np.testing.assert_array_equal(search_rotations_deg(GCFG), np.arange(0, 180, 20))
-    obj, result = _target(_scene("l_shape"))
+    obj, result = _target(drawn_scene("l_shape"))
     plan = plan_grasp(obj, result.occupancy, GCFG)
     assert all(g.rotation_deg in set(np.arange(0, 180, 20).tolist()) for g in plan.candidates)
 
@@ -292,7 +268,7 @@ def test_a_ring_is_pinched_through_its_wall_with_a_finger_in_the_hole():
 
 
 def test_double_object_pairs_take_one_outer_and_one_hole_point():
-    obj, _ = _target(_scene("plate"))
+    obj, _ = _target(drawn_scene("plate"))
     assert obj.kind == "double" and len(obj.holes_px) == 2
     table = search_pairs(obj, GCFG)
     assert len(table.score)
@@ -303,7 +279,7 @@ def test_double_object_pairs_take_one_outer_and_one_hole_point():
 
 
 def test_a_plate_with_two_holes_is_planned():
-    obj, result = _target(_scene("plate"))
+    obj, result = _target(drawn_scene("plate"))
     plan = plan_grasp(obj, result.occupancy, GCFG)
     assert plan.best is not None
     _check_feasible(obj, plan.best, result.occupancy)
@@ -311,7 +287,7 @@ def test_a_plate_with_two_holes_is_planned():
 
 @pytest.mark.parametrize("name", ["arc", "l_shape"])
 def test_concave_shapes_get_feasible_grasps(name):
-    obj, result = _target(_scene(name))
+    obj, result = _target(drawn_scene(name))
     plan = plan_grasp(obj, result.occupancy, GCFG)
     assert plan.best is not None
     for g in plan.candidates:
@@ -395,7 +371,7 @@ def test_normals_point_out_of_a_disc_and_into_a_ring_hole():
 
 
 def test_the_friction_cone_setting_is_enforced():
-    obj, result = _target(_scene("l_shape"))
+    obj, result = _target(drawn_scene("l_shape"))
     tight = dataclasses.replace(GCFG, friction_cone_deg=5.0)
     plan = plan_grasp(obj, result.occupancy, tight)
     table = search_pairs(obj, tight)
@@ -408,7 +384,7 @@ def test_the_friction_cone_setting_is_enforced():
 
 
 def test_tangent_rounding_is_a_switch():
-    obj, _ = _target(_scene("disc"))
+    obj, _ = _target(drawn_scene("disc"))
     rounded = np.radians(tangent_angles_deg(obj.outer_px, GCFG)) * 100
     np.testing.assert_allclose(rounded, np.rint(rounded), atol=1e-9)
     exact = tangent_angles_deg(obj.outer_px, dataclasses.replace(GCFG, round_tangent=False))
@@ -417,7 +393,7 @@ def test_tangent_rounding_is_a_switch():
 
 
 def test_bad_occupancy_and_bad_contours_are_refused():
-    obj, result = _target(_scene("disc"))
+    obj, result = _target(drawn_scene("disc"))
     with pytest.raises(PlanningError, match="occupancy"):
         plan_grasp(obj, result.occupancy[..., None], GCFG)
     broken = dataclasses.replace(obj, outer_px=np.zeros((2, 2), np.int32))

@@ -19,45 +19,14 @@ import pytest
 from bt_grasp import grasp
 from bt_grasp.config import CellConfig
 from bt_grasp.perception import DetectedObject, Occupancy, detect
-from bt_grasp.testing_scenes import (add_noise, belt_centre, blank_frame, draw_arc, draw_box,
-                                     draw_disc, draw_l_shape, draw_plate_with_holes, draw_ring,
-                                     random_scene)
+from bt_grasp.testing_scenes import (DRAWN_SCENES, blank_frame, draw_box, draw_disc,
+                                     drawn_scene, random_scene)
 
 CELL = CellConfig()
 GCFG = CELL.grasp
 KERNEL = grasp.KERNEL
 
 
-def _drawn(name: str) -> np.ndarray:
-    img = blank_frame()
-    c = belt_centre()
-    if name == "disc":
-        draw_disc(img, c, 33)
-    elif name == "box":  # long flat sides: the row filter skips rows
-        draw_box(img, c, (90, 40), 0)
-    elif name == "tilted_box":
-        draw_box(img, c, (90, 40), 35)
-    elif name == "ring":
-        draw_ring(img, c, 62, 37)
-    elif name == "arc":
-        draw_arc(img, c, 45, 18, 30, 300)
-    elif name == "l_shape":
-        draw_l_shape(img, (c[0] - 45, c[1] - 45), 90, 35)
-    elif name == "plate":  # two holes
-        draw_plate_with_holes(img, c, (170, 100), [((-42, 0), 28), ((42, 0), 28)], 8)
-    elif name == "crowded":  # neighbours block pads
-        draw_disc(img, c, 30)
-        draw_box(img, (c[0] + 52, c[1]), (30, 70), 0)
-        draw_box(img, (c[0] - 50, c[1] + 10), (25, 60), 20)
-    elif name == "noisy":
-        draw_box(img, c, (70, 45), 100)
-        img = add_noise(img, 6.0, seed=4, salt_fraction=0.002)
-    else:
-        raise ValueError(name)
-    return img
-
-
-DRAWN = ("disc", "box", "tilted_box", "ring", "arc", "l_shape", "plate", "crowded", "noisy")
 CONFIGS = {
     "default": {},
     "rotations_1": {"rotations": 1},
@@ -119,10 +88,10 @@ def test_the_install_built_the_kernel():
 
 @pytest.mark.skipif(KERNEL is None, reason="no compiled kernel")
 @pytest.mark.parametrize("config", sorted(CONFIGS))
-@pytest.mark.parametrize("scene", DRAWN)
+@pytest.mark.parametrize("scene", DRAWN_SCENES)
 def test_kernel_equals_numpy_on_drawn_scenes(scene, config):
     cfg = dataclasses.replace(GCFG, **CONFIGS[config])
-    result = detect(_drawn(scene), CELL.perception)
+    result = detect(drawn_scene(scene), CELL.perception)
     assert result.objects
     assert _assert_same_everywhere(result, cfg) > 0
 
@@ -156,7 +125,7 @@ def test_pads_beyond_the_frame_edge_are_free_in_both():
 
 @pytest.mark.skipif(KERNEL is None, reason="no compiled kernel")
 def test_occupancy_of_other_dtypes_is_read_as_nonzero():
-    result = detect(_drawn("crowded"), CELL.perception)
+    result = detect(drawn_scene("crowded"), CELL.perception)
     obj = result.target()
     plan = grasp.plan_grasp(obj, result.occupancy, GCFG)
     for occ in (result.occupancy > 0, (result.occupancy > 0).astype(np.int32),
@@ -198,7 +167,7 @@ def test_numpy_fallback_is_chosen_by_the_environment():
 @pytest.mark.parametrize("scene", ("crowded", "arc", "l_shape", "plate"))
 def test_a_tight_occupancy_box_reads_as_the_full_frame(scene):
     # Object pixels on every edge of the box: the kernel must read the box to its last pixel.
-    result = detect(_drawn(scene), CELL.perception)
+    result = detect(drawn_scene(scene), CELL.perception)
     full = result.occupancy
     vs, us = np.nonzero(full)
     tight = Occupancy(full[vs.min():vs.max() + 1, us.min():us.max() + 1].copy(),
@@ -309,7 +278,7 @@ def test_kernel_refuses_bad_labels_points_and_columns():
 @pytest.mark.parametrize("offset", [0.25, 0.5])
 def test_kernel_equals_numpy_on_contours_of_non_integer_points(offset):
     # Sub-pixel contours (e.g. from a user's own detector): centre sums in NumPy's order.
-    result = detect(_drawn("plate"), CELL.perception)
+    result = detect(drawn_scene("plate"), CELL.perception)
     obj = result.target()
     shifted = dataclasses.replace(obj, outer_px=obj.outer_px + offset,
                                   holes_px=tuple(h * 1.0 - offset for h in obj.holes_px))
@@ -336,7 +305,7 @@ def test_chords_wrap_around_a_contour_shorter_than_the_offset():
 @pytest.mark.skipif(KERNEL is None, reason="no compiled kernel")
 @pytest.mark.parametrize("scene", ("l_shape", "ring", "arc"))
 def test_centre_and_radius_equal_numpys_wherever_the_contour_starts(scene):
-    obj = detect(_drawn(scene), CELL.perception).target()
+    obj = detect(drawn_scene(scene), CELL.perception).target()
     outer = obj.outer_px
     (cu, cv), _ = grasp.contour_centre(outer)
     far = int(np.argmax(np.hypot(outer[:, 0] - cu, outer[:, 1] - cv)))
