@@ -1,4 +1,4 @@
-"""OpenGripper, CloseGripper, TactileCheck: the two-finger tactile gripper.
+"""OpenGripper, CloseGripper, TactileCheck, TactileStability: the two-finger tactile gripper.
 
 The tactile check is the thesis's grasp verification (docs/method.md#sequence-after-the-grasp),
 with the fingers' width as its second witness (bt_grasp.grip_evidence, docs/outcomes.md).
@@ -14,7 +14,7 @@ from py_trees.common import Status
 from bt_grasp.attempts import DropZones, describe_loss
 from bt_grasp.behaviours import keys
 from bt_grasp.behaviours.base import CAUSE_GRIPPER, LOSS_READS, LOSS_WRITES, CellBehaviour, report_loss
-from bt_grasp.config import GripperConfig
+from bt_grasp.config import GripperConfig, StabilityConfig
 from bt_grasp.datatypes import GripperState, MotionStatus
 from bt_grasp.grip_evidence import LOST, judge_close, judge_hold
 
@@ -206,3 +206,39 @@ class TactileCheck(CellBehaviour):
         if verdict.held:
             return self.ok(verdict.reason)
         return self.fail(verdict.cause, verdict.reason)
+
+
+class TactileStability(CellBehaviour):
+    """After a passed tactile check, before the lift: SUCCESS when the tactile model expects the
+    grasp to hold (P(held) >= ``stability.tactile_threshold``), else FAILURE, cause "gripper":
+    the Grip selector then re-grasps (docs/grasp_models.md).
+
+    ``setup(tactile_model=...)``: anything with ``predict_proba(X)`` over
+    :data:`bt_grasp.grasp_models.TACTILE_FEATURES` (:class:`bt_grasp.grasp_models.GraspModel`);
+    the services load it from the config, so the tree never reads files itself.
+    """
+
+    READS = (keys.GRIPPER_CONTACT,)
+    WRITES = (keys.GRIPPER_HOLD_PROBABILITY,)
+    REPORTS_FAILURES = True
+
+    def __init__(self, name: str, stability: StabilityConfig) -> None:
+        super().__init__(name)
+        self.threshold = stability.tactile_threshold
+        self.model: Any = None
+
+    def setup(self, **kwargs: Any) -> None:
+        super().setup(**kwargs)
+        self.model = self.require(kwargs, "tactile_model")
+
+    def update(self) -> Status:
+        from bt_grasp.grasp_models import tactile_features
+
+        state = self.cell.gripper.state()
+        features = tactile_features(state.taxels_n)
+        p = float(self.model.predict_proba(features[None, :])[0])
+        self.set(keys.GRIPPER_HOLD_PROBABILITY, p)
+        said = f"P(held) {p:.2f} from the taxels ({features[0]:.1f} N, balance {features[1]:.2f})"
+        if p >= self.threshold:
+            return self.ok(f"{said} >= {self.threshold:.2f}: lift")
+        return self.fail(CAUSE_GRIPPER, f"{said} < {self.threshold:.2f}: re-grasp instead of lifting")

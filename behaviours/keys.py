@@ -31,6 +31,7 @@ MOTION_FELL = "/motion/fell_xy_m"  # where the object fell out of the fingers ov
 # --------------------------------------------------------------------------- /gripper
 GRIPPER_CONTACT = "/gripper/contact"  # both pads above the threshold at the last check
 GRIPPER_PAD_FORCES = "/gripper/pad_forces_n"  # (pad 0, pad 1) at the last check
+GRIPPER_HOLD_PROBABILITY = "/gripper/hold_probability"  # the tactile model's P(held) at the last check
 GRIPPER_CLOSE_ATTEMPTS = "/gripper/close_attempts"  # closes in this attempt
 GRIPPER_WIDTH_BEFORE = "/gripper/width_before_close_m"  # the fingers' width when the last close began
 GRIPPER_HELD_WIDTH = "/gripper/held_width_m"  # the width at which the tactile check found the object
@@ -100,6 +101,7 @@ KEYS: tuple[KeyInfo, ...] = (
     ),
     KeyInfo(GRIPPER_CONTACT, "bool", "both pads above contact_threshold_n at the last check"),
     KeyInfo(GRIPPER_PAD_FORCES, "tuple[float, float]", "the pads' total forces (N) at the last check"),
+    KeyInfo(GRIPPER_HOLD_PROBABILITY, "float", "the tactile model's P(held) after the last close"),
     KeyInfo(GRIPPER_CLOSE_ATTEMPTS, "int", "closes commanded in this attempt"),
     KeyInfo(GRIPPER_WIDTH_BEFORE, "float or None", "the fingers' width (m) when the last close began"),
     KeyInfo(

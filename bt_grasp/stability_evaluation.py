@@ -66,14 +66,16 @@ def drop_duplicates(
 
 @dataclass(frozen=True)
 class ThresholdRule:
-    """success when ``feature <= threshold`` (``below``) or ``feature > threshold`` (not)."""
+    """success when ``feature <= threshold`` (``below``) or ``feature > threshold`` (not);
+    ``column``: the feature's column of X (None: its place in the gate's FEATURES)."""
 
     feature: str
     threshold: float
     below: bool
+    column: int | None = None
 
     def predict(self, X: np.ndarray) -> np.ndarray:
-        col = X[:, FEATURES.index(self.feature)]
+        col = X[:, FEATURES.index(self.feature) if self.column is None else self.column]
         hit = col <= self.threshold if self.below else col > self.threshold
         return np.where(hit, SUCCESS, FAILURE)
 
@@ -85,12 +87,14 @@ class ThresholdRule:
         }
 
 
-def best_single_feature(X: np.ndarray, y: np.ndarray) -> ThresholdRule:
+def best_single_feature(X: np.ndarray, y: np.ndarray, names: tuple[str, ...] = FEATURES) -> ThresholdRule:
     """The one-feature threshold (midway between neighbouring training values) and side with the
-    best balanced accuracy on (X, y); ties go to the earlier feature, then the lower threshold."""
+    best balanced accuracy on (X, y); ties go to the earlier feature, then the lower threshold.
+    ``names``: the columns of X (default the gate's features)."""
     pos, neg = max(int(np.sum(y == SUCCESS)), 1), max(int(np.sum(y == FAILURE)), 1)
     best: tuple[float, ThresholdRule] | None = None
-    for f, name in enumerate(FEATURES):
+    column = None if names == FEATURES else 0
+    for f, name in enumerate(names):
         order = np.argsort(X[:, f], kind="stable")
         col, lab = X[order, f], y[order]
         # Cumulative successes and failures at or below each cut (after the last equal value).
@@ -103,9 +107,9 @@ def best_single_feature(X: np.ndarray, y: np.ndarray) -> ThresholdRule:
             tnr_below = (neg - fail_le[i]) / neg
             for below, bal in ((True, (tpr_below + tnr_below) / 2), (False, (2 - tpr_below - tnr_below) / 2)):
                 if best is None or bal > best[0] + 1e-12:
-                    best = (bal, ThresholdRule(name, thr, below))
+                    best = (bal, ThresholdRule(name, thr, below, None if column is None else f))
     if best is None:  # every feature constant: no threshold separates anything
-        return ThresholdRule(FEATURES[0], float(X[0, 0]) if len(X) else 0.0, True)
+        return ThresholdRule(names[0], float(X[0, 0]) if len(X) else 0.0, True, column)
     return best[1]
 
 
@@ -158,14 +162,42 @@ def grouped_split(
     return train, test
 
 
+def grouped_grid_search(
+    X: np.ndarray, y: np.ndarray, groups: np.ndarray, cfg: Any, seed: int
+) -> tuple[np.ndarray, np.ndarray, dict[str, int], float]:
+    """The grouped split and the grid search on its training part, folds grouped too:
+    (train rows, test rows, best parameters, their mean balanced accuracy over the folds)."""
+    from sklearn.model_selection import StratifiedGroupKFold
+
+    from bt_grasp.stability import check_trainable, grid_search
+
+    # Same refusals as the thesis's procedure (too few, one class), on what is left.
+    check_trainable(len(y), int(np.sum(y == SUCCESS)), cfg)
+    tr, te = grouped_split(y, groups, cfg.test_fraction, seed)
+    if len(np.unique(y[tr])) < 2 or len(np.unique(y[te])) < 2:
+        raise TrainingError("the grouped split left one class only on one side: too few failures to evaluate")
+    # Every validation fold needs both classes: at most as many folds as there are groups
+    # holding a failure (and a success).
+    folds = min(
+        cfg.cv_folds,
+        len(np.unique(groups[tr][y[tr] == FAILURE])),
+        len(np.unique(groups[tr][y[tr] == SUCCESS])),
+    )
+    if folds < 2:
+        raise TrainingError("too few failures or groups in the training part for a grouped grid search")
+    folded = StratifiedGroupKFold(n_splits=folds, shuffle=True, random_state=seed)
+    search = grid_search(cfg, seed, folded, scoring="balanced_accuracy")
+    search.fit(X[tr], y[tr], groups=groups[tr])
+    best = {k: int(v) for k, v in search.best_params_.items()}
+    return tr, te, best, float(search.best_score_)
+
+
 def evaluate_stability(
     X: Any, y: Any, groups: Any, cfg: Any, seed: int = 0, split: str = SPLIT_GROUPED, source: str = ""
 ) -> StabilityEvaluation:
     """Dedupe, split (``grouped``, or the thesis's ``thesis``), grid-search, fit, score beside
     the baselines. ``cfg`` is a StabilityConfig; ``groups`` one label per row."""
-    from sklearn.model_selection import StratifiedGroupKFold
-
-    from bt_grasp.stability import Metrics, check_trainable, grid_search, train_stability_model
+    from bt_grasp.stability import Metrics, train_stability_model
 
     if split not in SPLITS:
         raise ValueError(f"split must be one of {', '.join(SPLITS)}, got {split!r}")
@@ -179,26 +211,7 @@ def evaluate_stability(
         tr, te = result.train_index, result.test_index
         model, best = result.model, result.best_params
     else:
-        # Same refusals as the thesis's procedure (too few, one class), on what is left.
-        check_trainable(len(yd), int(np.sum(yd == SUCCESS)), cfg)
-        tr, te = grouped_split(yd, gd, cfg.test_fraction, seed)
-        if len(np.unique(yd[tr])) < 2 or len(np.unique(yd[te])) < 2:
-            raise TrainingError(
-                "the grouped split left one class only on one side: too few failures to evaluate"
-            )
-        # Every validation fold needs both classes: at most as many folds as there are groups
-        # holding a failure (and a success).
-        folds = min(
-            cfg.cv_folds,
-            len(np.unique(gd[tr][yd[tr] == FAILURE])),
-            len(np.unique(gd[tr][yd[tr] == SUCCESS])),
-        )
-        if folds < 2:
-            raise TrainingError("too few failures or groups in the training part for a grouped grid search")
-        folded = StratifiedGroupKFold(n_splits=folds, shuffle=True, random_state=seed)
-        search = grid_search(cfg, seed, folded, scoring="balanced_accuracy")
-        search.fit(Xd[tr], yd[tr], groups=gd[tr])
-        best = {k: int(v) for k, v in search.best_params_.items()}
+        tr, te, best, cv_score = grouped_grid_search(Xd, yd, gd, cfg, seed)
         model = StabilityModel(random_state=seed, **best).fit(Xd[tr], yd[tr])
         model.metrics = Metrics.compute(yd[te], model.predict(Xd[te]))
         model.info = {
@@ -210,7 +223,7 @@ def evaluate_stability(
             "n_train": int(len(tr)),
             "n_test": int(len(te)),
             "best_params": best,
-            "cv_balanced_accuracy": float(search.best_score_),
+            "cv_balanced_accuracy": cv_score,
         }
     rule = best_single_feature(Xd[tr], yd[tr])
     y_te = yd[te]

@@ -25,11 +25,9 @@ from __future__ import annotations
 
 import argparse
 import csv
-import hashlib
 import os
 import sys
 import time
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -38,21 +36,12 @@ import numpy as np
 os.environ.setdefault("MUJOCO_GL", "osmesa")
 
 from bt_grasp.config import CellConfig  # noqa: E402
+from bt_grasp.drivers.sim.grasp_campaign import derived_seed, outcome_of  # noqa: E402
 from bt_grasp.errors import PlanningError  # noqa: E402
 from bt_grasp.grasp import TERM_NAMES, fit_choice_weights  # noqa: E402
-from bt_grasp.vocabulary import (  # noqa: E402
-    CAUSE_IK,
-    CAUSE_OTHER,
-    CAUSE_PERCEPTION,
-    CAUSE_SLIP,
-    METHOD_NOVEL,
-    METHOD_THESIS,
-)
+from bt_grasp.vocabulary import METHOD_NOVEL, METHOD_THESIS  # noqa: E402
 
 TABLE = Path(__file__).parent / "results" / "planner_fit.csv"
-SLIP_MM = 5.0  # a held object that slid further than this in the fingers "slipped"
-TURN_DEG = 10.0  # one that turned further than this about the closing line "turned"
-NOT_THE_GRASP = (CAUSE_IK, CAUSE_OTHER, CAUSE_PERCEPTION)  # failures the grasp does not decide
 COLUMNS = (
     "object",
     "area",
@@ -74,37 +63,10 @@ COLUMNS = (
 )
 
 
-def _seed(seed: int, *parts: object) -> int:
-    text = ":".join(str(p) for p in (seed, *parts))
-    return int.from_bytes(hashlib.sha256(text.encode()).digest()[:4], "little")
-
-
-def outcome_of(trial: Any) -> str:
-    """held / slipped / turned (held, but moved in the fingers) / dropped / missed / not the grasp."""
-    if trial.cause in NOT_THE_GRASP:
-        return "not the grasp"
-    if trial.cause is None:
-        if trial.slip_mm > SLIP_MM:
-            return "slipped"
-        if trial.rotation_deg > TURN_DEG:
-            return "turned"
-        return "held"
-    if trial.cause == CAUSE_SLIP:
-        return "dropped" if trial.dropped else "slipped"  # lost in the carry or hold / in the lift
-    return "missed"  # no contact on both pads after the close
-
-
 def run(args: argparse.Namespace) -> int:
     from bt_grasp.drivers.sim.grasp_trial import GraspTrialRunner, PixelContacts
     from bt_grasp.drivers.sim.objects import OBJECT_NAMES
     from bt_grasp.scene import ScenePlanner
-
-    @dataclass(frozen=True)
-    class PlannedContacts(PixelContacts):
-        """The contacts and the planner's opening: ``grasp_to_robot`` reads ``opening_px``,
-        so the trial pre-shapes to it as the tree does (the runner takes bare contacts)."""
-
-        opening_px: float | None = None
 
     if TABLE.exists() and not args.force:
         print(f"{TABLE} exists: pass --force to overwrite it", file=sys.stderr)
@@ -114,7 +76,10 @@ def run(args: argparse.Namespace) -> int:
     objects = args.objects.split(",") if args.objects else list(OBJECT_NAMES)
     rows: list[dict[str, Any]] = []
     scenes = [
-        (o, a, _seed(args.seed, o, a, s)) for o in objects for a in (1, 2, 3, 4) for s in range(args.seeds)
+        (o, a, derived_seed(args.seed, o, a, s))
+        for o in objects
+        for a in (1, 2, 3, 4)
+        for s in range(args.seeds)
     ]
     t_start = time.monotonic()
     with GraspTrialRunner(cfg) as runner:
@@ -130,7 +95,7 @@ def run(args: argparse.Namespace) -> int:
             if tplan is not None and tplan.best is not None:
                 todo.append(("thesis", tplan.best))
             for name, g in todo:
-                contacts = PlannedContacts(g.p1_px, g.p2_px, g.opening_px)
+                contacts = PixelContacts(g.p1_px, g.p2_px, g.opening_px)
                 trial = runner.run(obj, area, seed, contacts=contacts, hold_s=args.hold)
                 out = outcome_of(trial)
                 terms = (getattr(g.choice, n) for n in TERM_NAMES) if g.choice else ("",) * len(TERM_NAMES)

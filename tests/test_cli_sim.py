@@ -145,3 +145,24 @@ def test_sim_grasp_refuses_bad_input_with_exit_2(capsys, args, message):
     assert code == 2
     err = capsys.readouterr().err
     assert message in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+def test_sim_outcomes_writes_one_row_a_trial_and_keeps_what_exists(tmp_path, capsys):
+    import csv
+
+    from bt_grasp.drivers.sim.grasp_campaign import COLUMNS, SOURCES
+
+    out = tmp_path / "outcomes.csv"
+    args = ["sim", "outcomes", "--objects", "wood_block", "--areas", "3", "--per-area", "1", "--drawn", "2"]
+    assert main([*args, "--hold", "0.5", "--out", str(out)]) == 0
+    with open(out, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert rows and list(rows[0]) == list(COLUMNS)
+    assert {r["source"] for r in rows} <= set(SOURCES) and rows[0]["source"] == "novel"
+    # The planner's grasp of a block in the middle of the belt holds, with both pads pressed.
+    assert rows[0]["outcome"] == "held" and float(rows[0]["pad_force_0"]) > 1.0
+    before = out.read_bytes()
+    assert main([*args, "--out", str(out)]) == 2  # exists: nothing is replaced without --force
+    assert out.read_bytes() == before
+    assert main(["sim", "outcomes", "--objects", "nope", "--out", str(tmp_path / "x.csv")]) == 2
+    assert "--objects: 'nope' is not among" in capsys.readouterr().err

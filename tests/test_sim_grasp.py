@@ -217,4 +217,4 @@ def test_bad_grasp_requests_are_refused():
         PixelContacts.parse("1,2,3")
     with pytest.raises(InputError, match="coincide"):
         PixelContacts.parse("5,5,5,5")
-    assert dataclasses.astuple(PixelContacts.parse("1, 2,3,4.5")) == ((1.0, 2.0), (3.0, 4.5))
+    assert dataclasses.astuple(PixelContacts.parse("1, 2,3,4.5")) == ((1.0, 2.0), (3.0, 4.5), None)

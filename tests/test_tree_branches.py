@@ -303,3 +303,36 @@ def test_the_runner_counts_each_outcome(solvers):
     assert out["failed"][0]["message"].startswith(
         "no grasp after 3 close(s); last: Tactile check: closed on nothing"
     )
+
+
+def _tactile_model_file(tmp_path, hold_when) -> str:
+    """A real tactile GraspModel file whose tree learned ``hold_when(total force)``."""
+    from bt_grasp.grasp_models import KIND_TACTILE, TACTILE_FEATURES, GraspModel
+
+    totals = np.linspace(2.0, 200.0, 100)
+    X = np.zeros((len(totals), len(TACTILE_FEATURES)))
+    X[:, TACTILE_FEATURES.index("total_n")] = totals
+    y = np.array([int(hold_when(t)) for t in totals])
+    path = tmp_path / "tactile.btgs"
+    GraspModel.fit(KIND_TACTILE, X, y, {"max_depth": 2}, seed=0).save(path)
+    return str(path)
+
+
+def test_a_close_the_tactile_model_expects_to_fail_is_re_grasped_then_given_up(solvers, tmp_path):
+    # The mock's pads read 2 x contact_force_n; this model expects no such close to hold.
+    cfg = CFG.with_section("stability", tactile_model=_tactile_model_file(tmp_path, lambda t: t > 100.0))
+    n = cfg.gripper.max_close_retries + 1
+    cell = cell_with([True] * n)
+    root, records, seen = drive(cell, solvers, cfg=cfg)
+    assert (records[0].outcome, records[0].failure_cause) == ("failure", "gripper")
+    assert cell.gripper.call_names().count("close") == n  # re-grasped, never lifted
+    assert Status.INVALID in seen["Lift"] and Status.SUCCESS not in seen["Mark success"]
+    assert "re-grasp instead of lifting" in records[0].message
+
+
+def test_a_close_the_tactile_model_expects_to_hold_is_lifted(solvers, tmp_path):
+    cfg = CFG.with_section("stability", tactile_model=_tactile_model_file(tmp_path, lambda t: t > 5.0))
+    cell = cell_with([True])
+    root, records, seen = drive(cell, solvers, cfg=cfg)
+    assert records[0].outcome == "success"
+    assert BB.storage[keys.GRIPPER_HOLD_PROBABILITY] == pytest.approx(1.0)

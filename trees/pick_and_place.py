@@ -22,7 +22,7 @@ Shape (recoveries are the later children of Selectors, in the order they are tri
                 Pre-shape gripper           open to the grasp's width + margins
                 Approach, Descend
                 Grip                        Selector (memory)
-                  Close and check
+                  Close and check           close, tactile check, "Will it hold?" (the tactile model)
                   Re-close                  Retry: open, back off, re-descend, close, check
                   Give up on the gripper    open, fail with what the last check saw
                 Lift (contact re-checked), Place (contact watched, open at the bin)
@@ -53,7 +53,13 @@ from bt_grasp.behaviours import keys
 from bt_grasp.behaviours.base import CAUSE_ARM_FAULT, CAUSE_CONVEYOR, CAUSE_GRIPPER, CAUSE_IK, CellMixin
 from bt_grasp.behaviours.conveyor import AdvanceConveyor, ConveyorHelps
 from bt_grasp.behaviours.gate import StabilityGate
-from bt_grasp.behaviours.gripper import CloseGripper, OpenAndAccount, OpenGripper, TactileCheck
+from bt_grasp.behaviours.gripper import (
+    CloseGripper,
+    OpenAndAccount,
+    OpenGripper,
+    TactileCheck,
+    TactileStability,
+)
 from bt_grasp.behaviours.motion import Lift, Move, MoveToPose, MoveVertical, Place, PlanApproach, RiseClear
 from bt_grasp.behaviours.outcome import (
     CauseIs,
@@ -181,16 +187,18 @@ def acquire_grasp(cfg: CellConfig) -> Selector:
     return Selector("Acquire grasp", memory=True, children=[best, other_yaw, next_best, conveyor])
 
 
+def _checks(cfg: CellConfig) -> list[py_trees.behaviour.Behaviour]:
+    """The tactile check and, unless ``stability.tactile_model = "off"``, the tactile model."""
+    checks: list[py_trees.behaviour.Behaviour] = [TactileCheck("Tactile check", cfg.gripper)]
+    if cfg.stability.tactile_model != "off":
+        checks.append(TactileStability("Will it hold?", cfg.stability))
+    return checks
+
+
 def grip(cfg: CellConfig) -> Selector:
-    """Close and verify by touch; on no contact: open, back off, re-close, then give up."""
-    first = Sequence(
-        "Close and check",
-        memory=True,
-        children=[
-            _close("Close gripper", cfg),
-            TactileCheck("Tactile check", cfg.gripper),
-        ],
-    )
+    """Close and verify by touch; on no contact (or a grasp the tactile model expects to fail):
+    open, back off, re-close, then give up."""
+    first = Sequence("Close and check", memory=True, children=[_close("Close gripper", cfg), *_checks(cfg)])
     retries = cfg.gripper.max_close_retries
     children: list[py_trees.behaviour.Behaviour] = [first]
     if retries > 0:
@@ -205,7 +213,7 @@ def grip(cfg: CellConfig) -> Selector:
                         _vertical("Back off", cfg, "back_off"),
                         _vertical("Re-descend", cfg, "grasp"),
                         _close("Close gripper", cfg),
-                        TactileCheck("Tactile check", cfg.gripper),
+                        *_checks(cfg),
                     ],
                 ),
                 num_failures=retries,
@@ -356,9 +364,12 @@ RUNNER_READS = (
 
 def blackboard_table(cfg: CellConfig | None = None) -> str:
     """docs/blackboard.md's table: the keys each behaviour of the tree declared (and py_trees
-    enforces: an undeclared read or write raises), and the runner's."""
+    enforces: an undeclared read or write raises), and the runner's. By default the tree with
+    every optional check on (the tactile model's), so that every key has its writers."""
     writers: dict[str, set[str]] = {}
     readers: dict[str, set[str]] = {}
+    if cfg is None:
+        cfg = CellConfig().with_section("stability", tactile_model="bundled")
     for node in create_root(cfg).iterate():
         if not isinstance(node, CellMixin):
             continue

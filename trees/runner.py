@@ -37,7 +37,7 @@ from bt_grasp.drivers.sim.truth import lost_since, object_fates
 from bt_grasp.records import AttemptRecord
 from bt_grasp.trees.phases import PhaseClock, phase_medians
 from bt_grasp.trees.pick_and_place import RUNNER_READS, RUNNER_WRITES, create_root
-from bt_grasp.trees.services import make_solvers, planning_services
+from bt_grasp.trees.services import make_solvers, planning_services, tactile_services
 from bt_grasp.trees.view.log import TickLogWriter
 from bt_grasp.trees.view.record import TickRecorder, TickSink
 from bt_grasp.vocabulary import CAUSE_ARM_FAULT, CAUSE_DROPPED, FAILURE_CAUSES, METHOD_NOVEL, RESULT_FAILURE
@@ -286,7 +286,7 @@ def run_session(
         **(
             planning_services(cfg, method, calibration)
             if planner is None
-            else {"planner": planner, "calibration": planner.calibration}
+            else {"planner": planner, "calibration": planner.calibration, **tactile_services(cfg)}
         ),
         **(solvers if solvers is not None else make_solvers(cfg)),
     )

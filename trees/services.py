@@ -7,7 +7,8 @@ uses it (``tree.setup(cell=..., model=..., **planning_services(cfg, method), **m
 - ``calibration``: the :class:`~bt_grasp.calibration.PixelCalibration` of the cell;
 - ``drop_zones``: where an object that leaves the fingers lands safely
   (:class:`~bt_grasp.attempts.DropZones`: the belt the camera sees, the bin);
-- ``solver`` and ``solver_direct``: the IK solvers (:func:`make_solvers`).
+- ``solver`` and ``solver_direct``: the IK solvers (:func:`make_solvers`);
+- ``tactile_model``: the post-close tactile model (:func:`tactile_services`), None when off.
 """
 
 from __future__ import annotations
@@ -31,7 +32,23 @@ def planning_services(
     zones = DropZones.of_cell(
         planner.calibration, cfg.perception.roi_px, cfg.tree.place_position_m, cfg.tree.place_spread_m
     )
-    return {"planner": planner, "calibration": planner.calibration, "drop_zones": zones}
+    return {
+        "planner": planner,
+        "calibration": planner.calibration,
+        "drop_zones": zones,
+        **tactile_services(cfg),
+    }
+
+
+def tactile_services(cfg: CellConfig) -> dict[str, Any]:
+    """``tactile_model``: ``stability.tactile_model``'s model ("bundled": the package's; "off": None)."""
+    from bt_grasp.grasp_models import KIND_TACTILE, GraspModel, bundled_tactile_model
+
+    which = cfg.stability.tactile_model
+    if which == "off":
+        return {"tactile_model": None}
+    model = bundled_tactile_model() if which == "bundled" else GraspModel.load(which, KIND_TACTILE)
+    return {"tactile_model": model}
 
 
 def make_solvers(cfg: CellConfig) -> dict[str, Any]:

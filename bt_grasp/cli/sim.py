@@ -27,6 +27,14 @@ on a camera frame): pre-shape, descend, close, check the taxels, lift, carry, ho
 "ik", "gripper" (nothing between the pads after the close), "slip" (left behind in the lift
 or lost later: see ``lifted`` and ``dropped``) or "other" (an arm fault). Exit 0 whatever the
 grasp's outcome; 2 for bad input (a malformed ``--grasp``, contacts wider than the gripper).
+
+``bt-grasp sim outcomes --out RECORDS.csv [--objects A,B] [--areas 1,2,3,4] [--per-area N]
+[--drawn K] [--hold S] [--rotations R] [--seed S] [--jobs N] [--config FILE] [--force]``: a
+grasp-outcome campaign (drivers/sim/grasp_campaign.py, docs/grasp_models.md): ``--per-area``
+scenes of every object in every area; on each the novel planner's grasp, the thesis method's and
+``--drawn`` facing pairs drawn at random, each executed as ``sim grasp`` does; one row a trial
+(the grasp's geometry, the taxels after the close, the outcome), the training records of
+``bt-grasp train --model geometry|tactile``. Progress with rate and ETA on stderr.
 """
 
 from __future__ import annotations
@@ -35,6 +43,7 @@ import argparse
 import dataclasses
 import json
 from pathlib import Path
+from typing import Any
 
 from bt_grasp.cli import arguments
 from bt_grasp.config import load_config, parse_faults
@@ -85,6 +94,47 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--config", metavar="FILE", default=None, help="cell config (TOML)")
     g.add_argument("--json", action="store_true", help="the outcome as one JSON object on stdout")
     g.set_defaults(func=run_grasp)
+    c = sim_sub.add_parser(
+        "outcomes", help="a grasp-outcome campaign: the records the grasp models learn from"
+    )
+    c.add_argument("--out", required=True, metavar="RECORDS.csv", help="where to write the records")
+    c.add_argument("--objects", default="", metavar="A,B", help="comma-separated (default: every object)")
+    c.add_argument("--areas", default="", metavar="1,2", help="comma-separated belt areas (default: all)")
+    c.add_argument(
+        "--per-area",
+        type=arguments.int_in(1, 10000),
+        default=4,
+        metavar="N",
+        help="scenes per object and area (default 4)",
+    )
+    c.add_argument(
+        "--drawn",
+        type=arguments.int_in(0, 1000),
+        default=8,
+        metavar="K",
+        help="random facing pairs per scene (default 8)",
+    )
+    c.add_argument(
+        "--hold",
+        type=arguments.float_in(0.0, 600.0),
+        default=3.0,
+        metavar="S",
+        help="hold time of a trial, s (default 3)",
+    )
+    c.add_argument(
+        "--rotations",
+        type=arguments.int_in(1, 3600),
+        default=18,
+        metavar="R",
+        help="search rotations the pairs are drawn from (default 18)",
+    )
+    arguments.add_seed_argument(c, "campaign seed")
+    c.add_argument(
+        "--jobs", type=arguments.int_in(1, 256), default=1, metavar="N", help="worker processes (default 1)"
+    )
+    c.add_argument("--config", metavar="FILE", default=None, help="cell config (TOML)")
+    add_force_argument(c)
+    c.set_defaults(func=run_outcomes)
 
 
 def run_objects(args: argparse.Namespace) -> int:
@@ -168,4 +218,50 @@ def run_grasp(args: argparse.Namespace) -> int:
         f"lifted {trial.lifted}, held {trial.held_s:.2f} s, slip {trial.slip_mm:.2f} mm, "
         f"turned {trial.rotation_deg:.1f} deg, dropped {trial.dropped}; pads {f0:.1f} N, {f1:.1f} N"
     )
+    return 0
+
+
+def _names(text: str, valid: tuple[str, ...], what: str) -> list[str]:
+    names = [t.strip() for t in text.split(",") if t.strip()] if text else list(valid)
+    bad = [n for n in names if n not in valid]
+    if bad or not names:
+        raise InputError(f"{what}: '{','.join(bad) or text}' is not among {', '.join(valid)}")
+    return names
+
+
+def run_outcomes(args: argparse.Namespace) -> int:
+    import csv
+    import io
+    import sys
+
+    from bt_grasp.drivers.sim.grasp_campaign import COLUMNS, CampaignSpec, campaign_scenes, run_campaign
+    from bt_grasp.drivers.sim.objects import OBJECT_NAMES
+    from bt_grasp.progress import Progress
+
+    cfg = load_config(args.config)
+    objects = _names(args.objects, OBJECT_NAMES, "--objects")
+    all_areas = tuple(str(a) for a in range(1, len(cfg.sim.belt_areas_m) + 1))
+    areas = [int(a) for a in _names(args.areas, all_areas, "--areas")]
+    out = Path(args.out)
+    if out.suffix.lower() != ".csv":
+        raise InputError(f"{out}: --out must be a .csv file")
+    check_outputs([Output(out, "--out")], {"--config": args.config}, force=args.force)
+    scenes = campaign_scenes(objects, areas, args.per_area, args.seed)
+    spec = CampaignSpec(cfg, drawn=args.drawn, hold_s=args.hold, rotations=args.rotations)
+    progress = Progress(sys.stderr, len(scenes), unit="scenes")
+    held = [0, 0]
+
+    def on_scene(scene: Any, rows: list[dict[str, Any]]) -> None:
+        held[0] += sum(r["held"] for r in rows)
+        held[1] += len(rows)
+        progress.step(f"{scene.key}: {len(rows)} trials", tally=f"{held[0]}/{held[1]} held")
+
+    rows = run_campaign(spec, scenes, jobs=args.jobs, on_scene=on_scene)
+    progress.close()
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(COLUMNS), lineterminator="\n")
+    w.writeheader()
+    w.writerows(rows)
+    write_bytes_atomic(out, buf.getvalue().encode(), "--out")
+    print(f"{len(rows)} trials of {len(scenes)} scenes, {held[0]} held -> {out}")
     return 0

@@ -62,6 +62,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="grouped: no object-at-an-area of a file on both sides (default);"
         " thesis: the thesis's random 70/30 split",
     )
+    p.add_argument(
+        "--model",
+        choices=("gate", "geometry", "tactile"),
+        default="gate",
+        help="gate: the thesis's pre-grasp gate on (x, y, oz), from run/experiment records (default);"
+        " geometry / tactile: the grasp models, from bt-grasp sim outcomes records",
+    )
     p.add_argument("--json", action="store_true", help="print the evaluation as one JSON object")
     add_force_argument(p)
     p.set_defaults(func=run)
@@ -71,7 +78,13 @@ def tree_picture_path(model_path: Path) -> Path:
     return model_path.with_suffix(".png")
 
 
-def write_tree_picture(model, path: Path, title: str = "") -> None:
+def calibration_picture_path(model_path: Path) -> Path:
+    return model_path.with_suffix(".calibration.png")
+
+
+def write_tree_picture(
+    model, path: Path, title: str = "", feature_names: tuple[str, ...] | None = None
+) -> None:
     """sklearn.tree.plot_tree of the model's tree (thesis figure 38), with matplotlib Agg."""
     import matplotlib
 
@@ -85,9 +98,12 @@ def write_tree_picture(model, path: Path, title: str = "") -> None:
     fig, ax = plt.subplots(figsize=TREE_FIGURE_SIZE_IN)
     try:
         plot_tree(
-            model.estimator,
-            feature_names=list(FEATURES),
-            class_names=[names[int(c)] for c in model.estimator.classes_],
+            model.estimator if feature_names is None else model.estimator_,
+            feature_names=list(FEATURES if feature_names is None else feature_names),
+            class_names=[
+                names[int(c)]
+                for c in (model.estimator if feature_names is None else model.estimator_).classes_
+            ],
             filled=True,
             rounded=True,
             impurity=True,
@@ -124,8 +140,96 @@ def _line(name: str, m: dict[str, float]) -> str:
     )
 
 
+def write_calibration_picture(calibration: dict[str, list[float]], path: Path, title: str) -> None:
+    """Predicted P(held) against the share held on the test part, per bin (the diagonal: calibrated)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5.0, 5.0))
+    try:
+        ax.plot([0, 1], [0, 1], color="0.6", linestyle="--", label="calibrated")
+        ax.plot(calibration["predicted"], calibration["observed"], marker="o", label="model (test scenes)")
+        for x, y, n in zip(calibration["predicted"], calibration["observed"], calibration["count"]):
+            ax.annotate(f"{int(n)}", (x, y), textcoords="offset points", xytext=(6, -12), fontsize=8)
+        ax.set_xlim(0, 1)
+        ax.set_ylim(0, 1)
+        ax.set_xlabel("predicted P(held)")
+        ax.set_ylabel("share held")
+        ax.set_title(title, fontsize=9)
+        ax.legend(loc="upper left")
+        save_figure_atomic(fig, path, "calibration picture", dpi=120, bbox_inches="tight")
+    finally:
+        plt.close(fig)
+
+
+def run_grasp_model(args: argparse.Namespace) -> int:
+    """``--model geometry|tactile``: bt_grasp.grasp_models on grasp-outcome records."""
+    import json
+
+    from bt_grasp.grasp_models import evaluate_grasp_model, outcome_rows, read_outcome_records
+
+    if args.split != "grouped":
+        raise InputError("--split thesis is the gate's procedure; the grasp models split by scene only")
+    cell = load_config(args.config)
+    paths = [Path(p) for p in args.records]
+    per_file = [read_outcome_records(p) for p in paths]
+    out = Path(args.out) if args.out else paths[0].with_name(f"{args.model}_model.btgs")
+    if out.suffix == ".png":
+        raise InputError(f"--out {out}: the model file cannot be a .png (the tree picture goes there)")
+    pictures = (tree_picture_path(out), calibration_picture_path(out))
+    check_outputs(
+        [
+            Output(out, "--out"),
+            Output(pictures[0], "tree picture"),
+            Output(pictures[1], "calibration picture"),
+        ],
+        [*(("RECORDS.csv", p) for p in paths), ("--config", args.config)],
+        force=args.force,
+    )
+    rows = outcome_rows(args.model, per_file, cell.gripper.contact_threshold_n, [str(p) for p in paths])
+    names = " + ".join(f"{p.parent.name}/{p.name}" if p.parent.name else p.name for p in paths)
+    ev = evaluate_grasp_model(args.model, rows, cell.stability, seed=args.seed, source=names)
+    ev.model.save(out)
+    m = ev.metrics
+    write_tree_picture(
+        ev.model,
+        pictures[0],
+        f"{args.model} model: {names}, balanced accuracy {m['balanced_accuracy']:.2f}",
+        rows.names,
+    )
+    write_calibration_picture(ev.calibration, pictures[1], f"{args.model} model, {ev.n_test} test attempts")
+    if args.json:
+        doc = ev.to_json()
+        doc["model_file"], doc["tree_picture"], doc["calibration_picture"] = str(out), *map(str, pictures)
+        print(json.dumps(doc, indent=2))
+        return 0
+    n_held = int((rows.y == 1).sum())
+    print(
+        f"records: {len(rows.y) + rows.left_out} trials, {len(rows.y)} the {args.model} model learns from"
+        f" ({n_held} held, {len(rows.y) - n_held} not), {rows.left_out} left out,"
+        f" {ev.duplicates_dropped} duplicates dropped"
+    )
+    print(
+        f"split: {ev.n_train} train / {ev.n_test} test ({ev.n_test_failures} failures),"
+        f" grouped by scene (seed {args.seed})"
+    )
+    print("best parameters: " + " ".join(f"{k}={v}" for k, v in sorted(ev.best_params.items())))
+    print(_line(f"{args.model} model", m))
+    print(_line("baseline always success", ev.always_success))
+    rule = ev.best_rule
+    side = "<=" if rule.below else ">"
+    print(_line(f"baseline success when {rule.feature} {side} {rule.threshold:.4g}", ev.best_rule_metrics))
+    print(f"model: {out}\ntree picture: {pictures[0]}\ncalibration picture: {pictures[1]}")
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
     import json
+
+    if args.model != "gate":
+        return run_grasp_model(args)
 
     from bt_grasp.records import read_records
     from bt_grasp.stability_evaluation import evaluate_stability, records_groups

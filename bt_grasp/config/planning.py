@@ -235,6 +235,12 @@ class StabilityConfig:
 
     threshold: float = 0.5
     model_path: str | None = None  # None: the model bundled with the package
+    # The post-close tactile model (docs/grasp_models.md): "off", "bundled" or a model file;
+    # below tactile_threshold the tree re-grasps instead of lifting. Off by default: on the
+    # campaign's held-out scenes the bundled model does not beat "always success" (the
+    # taxels of a grasp resting on the belt do not yet feel the lever the lift will load).
+    tactile_model: str = "off"
+    tactile_threshold: float = 0.5
     test_fraction: float = 0.3
     max_depth: tuple[int, ...] = (2, 3, 4)
     min_samples_split: tuple[int, ...] = tuple(range(2, 11))
@@ -248,6 +254,12 @@ class StabilityConfig:
     def __post_init__(self) -> None:
         require_finite(self)
         require(0.0 <= self.threshold <= 1.0, "threshold", "must be in [0, 1]")
+        require(0.0 <= self.tactile_threshold <= 1.0, "tactile_threshold", "must be in [0, 1]")
+        require(
+            isinstance(self.tactile_model, str) and self.tactile_model.strip() != "",
+            "tactile_model",
+            'must be "bundled", "off" or a model file',
+        )
         require(0.0 < self.test_fraction < 1.0, "test_fraction", "must be in (0, 1)")
         # Tree depths beyond 64 split nothing more on three features (and scikit-learn stores
         # depths as int32); sample counts are bounded by the largest records set trained on.

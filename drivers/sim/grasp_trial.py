@@ -42,10 +42,15 @@ LIFTED_FRACTION = 0.5
 
 @dataclass(frozen=True)
 class PixelContacts:
-    """Two contact points in full-frame camera pixels: what ``--grasp U1,V1,U2,V2`` gives."""
+    """Two contact points in full-frame camera pixels: what ``--grasp U1,V1,U2,V2`` gives.
+
+    ``opening_px``: the pre-shape a planner asked for (``Grasp.opening_px``); None opens by the
+    gripper's own margin, as for a grasp given by hand.
+    """
 
     p1_px: tuple[float, float]
     p2_px: tuple[float, float]
+    opening_px: float | None = None
 
     @property
     def center_px(self) -> tuple[float, float]:
@@ -251,7 +256,7 @@ class GraspTrialRunner:
             contacts, robot = found  # the planner's grasp as the tree gets it (ScenePlan.robot)
         else:
             assert contacts is not None
-            # grasp_to_robot reads only the contacts and their centre, which PixelContacts has.
+            # grasp_to_robot reads only the contacts, their centre and the opening: PixelContacts's.
             calibration = believed_calibration(self.cfg, self.cell.world.session_errors)
             robot = calibration.grasp_to_robot(cast(Grasp, contacts))
         g = cfg.gripper
