@@ -335,6 +335,7 @@ class RunSpec:
     faults: dict[str, float] = field(default_factory=dict)
     gate: str = ""  # which model gated the attempts ("" = none)
     command: str = ""
+    profile: str = "ideal"  # the simulated cell's profile (docs/realistic_cell.md)
 
     @property
     def object_set(self) -> str:
@@ -361,6 +362,7 @@ def summarise(
         "faults": dict(spec.faults),
         "gate": spec.gate,
         "command": spec.command,
+        "profile": spec.profile,
     }
     if extra:
         doc.update(extra)

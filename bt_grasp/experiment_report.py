@@ -67,7 +67,7 @@ def render_report(
     methods = summary["methods"]
     lines = [f"# Grasping experiment: {run['object_set']} objects, {', '.join(run['methods'])}", ""]
     lines += [
-        f"Simulated cell; objects {', '.join(run['objects'])}; areas "
+        f"Simulated cell ({run.get('profile', 'ideal')} profile); objects {', '.join(run['objects'])}; areas "
         f"{', '.join(map(str, run['areas']))}; {run['trials_per_area']} trials per object and"
         f" area; seed {run['seed']}"
         + (f"; faults {run['faults']}" if run["faults"] else "")

@@ -30,8 +30,8 @@ def _sim(**keys) -> CellConfig:
 # --------------------------------------------------------------------------- the profile
 def test_the_ideal_profile_turns_every_effect_off():
     sim = SimConfig()
-    assert sim.profile == "ideal"
-    assert sim.effects == CellEffects()
+    assert sim.profile is None  # left out: the command's default, ideal outside run/experiment
+    assert sim.effects == CellEffects() == SimConfig(profile="ideal").effects
     assert sim.belt_areas_m == sim.area_x_ranges_m
     cfg = CellConfig()
     errors = draw_session_errors(sim.effects, seed=7)
@@ -368,3 +368,14 @@ def test_the_tree_grasps_at_the_height_measured_from_the_believed_belt():
     kin = cell.cfg.kinematics
     assert e < -0.0025 and records[0].outcome == "success"
     assert clock.lowest_z_m == pytest.approx(kin.belt_height_m + kin.grasp_height_m + e, abs=GRASP_Z_ATOL_M)
+
+
+def test_run_and_experiment_default_to_the_realistic_profile_and_say_so():
+    from bt_grasp.config.profile import command_profile
+
+    cfg = CellConfig()
+    assert command_profile(cfg, None).sim.profile == "realistic"
+    assert command_profile(cfg, "ideal").sim.profile == "ideal"  # --profile wins
+    configured = cfg.with_section("sim", profile="ideal")
+    assert command_profile(configured, None) is configured  # the config's [sim] profile next
+    assert command_profile(configured, "realistic").sim.effects.lens_k1 != 0.0

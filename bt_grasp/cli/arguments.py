@@ -90,3 +90,16 @@ def load_gate_model(model_option: str | None, model_path: str | None) -> Any:
         return load_model(model_path)
     except BtGraspError as exc:
         raise ConfigError(f"stability.model_path: {exc}") from None
+
+
+def add_profile_argument(p: argparse.ArgumentParser) -> None:
+    """``--profile ideal|realistic``: the simulated cell's profile (docs/realistic_cell.md);
+    without it the config's ``[sim] profile``, else realistic."""
+    from bt_grasp.config.profile import PROFILES
+
+    p.add_argument(
+        "--profile",
+        choices=PROFILES,
+        default=None,
+        help="simulated cell: realistic (default, unless the config's [sim] profile says) or ideal",
+    )

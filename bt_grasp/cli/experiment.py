@@ -39,6 +39,7 @@ from typing import Any
 from bt_grasp.campaign import RunnerFactory, SimTrialRunner, TrialResult, TrialRunner, trial_results
 from bt_grasp.cli import arguments
 from bt_grasp.config import CellConfig, load_config, parse_faults
+from bt_grasp.config.profile import command_profile
 from bt_grasp.errors import InputError
 from bt_grasp.experiment import (
     THESIS_RESULTS,
@@ -115,6 +116,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--out", default="experiment", metavar="DIR", help="output folder (default ./experiment)")
     p.add_argument("--config", default=None, metavar="CELL.toml", help="cell config (default: thesis values)")
+    arguments.add_profile_argument(p)
     p.add_argument(
         "--model",
         default=None,
@@ -361,6 +363,7 @@ def _command_line(args: argparse.Namespace) -> str:
     for flag, value in (
         ("--faults", args.faults),
         ("--config", args.config),
+        ("--profile", args.profile),
         ("--model", args.model),
         ("--evaluate-gate", args.evaluate_gate),
     ):
@@ -394,7 +397,7 @@ def _where(args: argparse.Namespace) -> str:
 
 def prepare(args: argparse.Namespace) -> tuple[CellConfig, RunSpec, tuple[Trial, ...], Path]:
     """Check every argument before anything runs or is written."""
-    cfg = load_config(args.config)
+    cfg = command_profile(load_config(args.config), args.profile)
     faults = parse_faults(args.faults) if args.faults else {}
     if faults:
         cfg = cfg.with_section("faults", **faults)
@@ -426,6 +429,7 @@ def prepare(args: argparse.Namespace) -> tuple[CellConfig, RunSpec, tuple[Trial,
         faults=faults,
         gate=gate,
         command=_command_line(args),
+        profile=cfg.sim.profile or "ideal",
     )
     return cfg, spec, trials, out
 

@@ -36,6 +36,7 @@ from typing import Any
 
 from bt_grasp.cli import arguments
 from bt_grasp.config import CellConfig, load_config, parse_faults
+from bt_grasp.config.profile import command_profile
 from bt_grasp.errors import InputError
 from bt_grasp.outputs import Output, add_force_argument, check_outputs, open_new_text, write_text_atomic
 from bt_grasp.vocabulary import FAULT_NAMES, METHODS
@@ -57,6 +58,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--cell", choices=CELLS, default="sim", help="sim (default) or real")
     p.add_argument("--config", metavar="FILE", default=None, help="cell config (TOML)")
+    arguments.add_profile_argument(p)
     p.add_argument(
         "--objects",
         metavar="NAMES",
@@ -136,7 +138,7 @@ def parse_objects(text: str | None, n_areas: int) -> list[tuple[str, int]]:
 
 
 def build_config(args: argparse.Namespace) -> CellConfig:
-    cfg = load_config(args.config)
+    cfg = command_profile(load_config(args.config), args.profile)
     if args.faults:
         faults = parse_faults(args.faults)
         if faults:
@@ -208,6 +210,9 @@ def run(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
     log = open_new_text(args.log, "--log", force=args.force) if args.log else None
+    if args.cell == "sim":
+        # Which cell the figures are of (docs/realistic_cell.md): said before the first pick.
+        print(f"simulated cell, {cfg.sim.profile} profile, seed {args.seed}", file=sys.stderr)
     t0 = time.perf_counter()
     try:
         owner, cell = open_cell(args.cell, cfg, args.seed)

@@ -29,6 +29,7 @@ from bt_grasp.config.profile import (
     EFFECT_KEYS,
     EFFECT_RANGES,
     PROFILE_EFFECTS,
+    PROFILE_IDEAL,
     PROFILES,
     CellEffects,
     radial_distortion_monotonic,
@@ -127,8 +128,10 @@ class SimConfig:
     trial_lost_s: float = 0.05
     # The profile (bt_grasp/config/profile.py, docs/realistic_cell.md): "ideal" is the exact
     # cell; "realistic" turns on every effect below. Each effect key, when given, wins over
-    # the profile (None: the profile's value; resolved in ``effects``).
-    profile: str = "ideal"
+    # the profile (None: the profile's value; resolved in ``effects``). The profile left out
+    # (None) is the command's default: realistic for `bt-grasp run` and `experiment`
+    # (profile.command_profile), ideal everywhere else (the tests' exact cell).
+    profile: str | None = None
     calibration_offset_m: float | None = None
     calibration_scale: float | None = None
     calibration_yaw_rad: float | None = None
@@ -144,7 +147,7 @@ class SimConfig:
     @property
     def effects(self) -> CellEffects:
         """The profile's effects with every key given here in place of the profile's value."""
-        base = PROFILE_EFFECTS[self.profile]
+        base = PROFILE_EFFECTS[self.profile or PROFILE_IDEAL]
         given = {k: getattr(self, k) for k in EFFECT_KEYS if getattr(self, k) is not None}
         return dataclasses.replace(base, **given) if given else base
 
@@ -161,7 +164,9 @@ class SimConfig:
     def __post_init__(self) -> None:
         require_finite(self)
         require(
-            self.profile in PROFILES, "profile", f"must be one of {', '.join(PROFILES)}, got {self.profile!r}"
+            self.profile is None or self.profile in PROFILES,
+            "profile",
+            f"must be one of {', '.join(PROFILES)}, got {self.profile!r}",
         )
         for key, (lo, hi) in EFFECT_RANGES.items():
             if getattr(self, key) is not None:

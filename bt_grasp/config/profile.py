@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 PROFILE_IDEAL = "ideal"
 PROFILE_REALISTIC = "realistic"
@@ -115,3 +116,10 @@ def radial_distortion_monotonic(k1: float, k2: float, r_max: float) -> bool:
 
     inside = [-3.0 * k1 / (10.0 * k2)] if k2 > 0.0 and 0.0 < -3.0 * k1 / (10.0 * k2) < r2_max else []
     return all(slope(r2) > 0.0 and math.isfinite(slope(r2)) for r2 in [r2_max, *inside])
+
+
+def command_profile(cfg: Any, chosen: str | None, default: str = PROFILE_REALISTIC) -> Any:
+    """``cfg`` with the profile a command runs on: ``chosen`` (``--profile``), else the
+    config's ``[sim] profile``, else ``default`` (realistic for ``run`` and ``experiment``)."""
+    profile = chosen or cfg.sim.profile or default
+    return cfg if cfg.sim.profile == profile else cfg.with_section("sim", profile=profile)
