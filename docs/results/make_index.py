@@ -142,6 +142,14 @@ def main() -> int:
         m, info = meta["metrics"], meta["info"]
         t = THESIS_STABILITY
         bp = info["best_params"]
+        if "n_success" not in info:
+            # The grouped evaluation's model: count the classes of the rows it used.
+            from bt_grasp.stability_evaluation import drop_duplicates, records_groups
+
+            runs = ["simple", "complex", "simple_gripper_faults", "stability_data"]
+            X, y, groups = records_groups([read_records(HERE / r / "records.csv") for r in runs])
+            y = drop_duplicates(X, y, groups)[1]
+            info = {**info, "n_success": int((y == 1).sum()), "n_failure": int((y == 0).sum())}
         out += [
             "## Stability model trained on the cell's own records ([stability/](stability/train.txt))",
             "",
@@ -200,19 +208,24 @@ def main() -> int:
     out += [
         "## Reading these numbers",
         "",
-        "- The simulated cell is kinder than the thesis's real one: the camera calibration is exact,",
-        "  the gripper closes when told unless a fault is injected (and the tree retries a close the",
-        "  taxels did not confirm), and the default belt areas stop at x = 0.65 m, inside the reach.",
-        "  So both methods pick every simple object; the thesis's gap between them (80% vs 73%) came",
-        "  from the real cell's failures, which the fault runs inject one by one.",
+        "- The runs are on the realistic profile (docs/realistic_cell.md, the experiment's default):",
+        "  a calibration error drawn per session, the lens's distortion uncorrected, each object's",
+        "  size, mass and friction spread, the grasp-height error, the thesis's more bent banana and",
+        "  the thesis's belt areas, whose area 1 lies past the Panda's reach. What it still lacks is",
+        "  the real gripper's failures: it closes when told unless a fault is injected (the tree",
+        "  retries a close the taxels did not confirm). So, excluding IK, both methods pick every",
+        "  simple object; the thesis's gap between them (92% vs 86% excluding IK) came from the real",
+        "  cell's other failures, which the fault runs inject one by one.",
         "- Where the methods do differ here is shape: the baseline grasps at the centroid, which lies",
-        "  off the material of the U and O cut-outs (it finds no grasp there: cause perception). The",
-        "  banana bends less than the thesis's, so its centroid lies on the fruit and the baseline",
-        "  picks it (the thesis: 18%).",
-        "- IK failures appear only near the reach limit (area 1); the whole-belt runs put objects",
-        "  past it on purpose, which is what the stability model learns (its first split is on",
-        "  calc_x). The thesis's other finding, Oz > 3pi/2, cannot occur: the yaw is kept in",
-        "  [pi/2, 3pi/2] by design (docs/method.md#gripper-yaw).",
+        "  off the material of the U and O cut-outs (it finds no grasp there: cause perception). It",
+        "  still picks the banana whenever the arm reaches it, bent as the thesis's (the thesis: 18%):",
+        "  the bend alone does not reproduce that failure.",
+        "- IK failures are the far end of the belt (area 1, past the reach): the novel planner's",
+        "  targets (95% simple, 90% complex) cannot be met there by any grasp; excluding IK it picks",
+        "  every object of both sets. The whole-belt runs put objects past the reach on purpose,",
+        "  which is what the stability model learns (its first split is on calc_x). The thesis's",
+        "  other finding, Oz > 3pi/2, cannot occur: the yaw is kept in [pi/2, 3pi/2] by design",
+        "  (docs/method.md#gripper-yaw).",
         "- A trial that ended with an error raised by the cell's software is listed in its run's",
         "  report (cause other), not hidden.",
         "",
