@@ -399,13 +399,22 @@ class Place(Lift):
             return f"no path to the bin: {mp.reason}"
         return mp.trajectory
 
+    def release_width_m(self) -> float:
+        """The held width plus ``gripper.release_margin_m`` each side; fully open if unknown."""
+        g = self.gripper_cfg
+        held = self.get(keys.GRIPPER_HELD_WIDTH)
+        if held is None:
+            return g.max_opening_m
+        return min(g.max_opening_m, float(held) + 2.0 * g.release_margin_m)
+
     def update(self) -> Status:
         if not self.opening:
             status = super().update()
             if status != Status.SUCCESS:
                 return status
-            # At the bin, the object between the fingers (arrived() checked): release.
-            self.cell.gripper.open(self.gripper_cfg.max_opening_m)
+            # At the bin, the object between the fingers (arrived() checked): release, opening
+            # only as wide as letting it fall free needs.
+            self.cell.gripper.open(self.release_width_m())
             self.opening = True
             return self.running("at the bin: opening")
         g = self.gripper_cfg

@@ -10,7 +10,7 @@ Shape (recoveries are the later children of Selectors, in the order they are tri
           Pick or skip                      Selector (memory)
             Re-perceive if lost             RetryOnLostObject (cause "slip" only)
               Pick object                   Sequence (memory): the normal path
-                Ready pose, Open gripper
+                Ready and open              Parallel: the ready pose, the fingers open
                 Nothing lost?               (after a slip) every object seen before is seen, or "dropped"
                 Acquire grasp               Selector (memory)
                   Best grasp                Confirm grasp (15 hits; again up to 3 times) ->
@@ -19,8 +19,8 @@ Shape (recoveries are the later children of Selectors, in the order they are tri
                   Other IK seeds            (IK failed) -> Plan approach with random restarts
                   Next-best grasp           Retry over the candidates -> gate -> plan
                   Advance conveyor          (if it helps) advance, re-perceive, gate, plan
-                Pre-shape gripper           open to the grasp's width + margins
-                Approach, Descend
+                Approach and pre-shape      Parallel: approach; open to the grasp's width + margins
+                Descend
                 Grip                        Selector (memory)
                   Close and check           close, tactile check, "Will it hold?" (the tactile model)
                   Re-close                  Retry: open, back off, re-descend, close, check
@@ -46,7 +46,8 @@ come once, at ``setup()``.
 from __future__ import annotations
 
 import py_trees
-from py_trees.composites import Selector, Sequence
+from py_trees.common import ParallelPolicy
+from py_trees.composites import Parallel, Selector, Sequence
 from py_trees.decorators import FailureIsSuccess
 
 from bt_grasp.behaviours import keys
@@ -103,6 +104,12 @@ def _vertical(name: str, cfg: CellConfig, target: str) -> ClockTimeout:
 
 def _ready_pose(name: str, cfg: CellConfig) -> ClockTimeout:
     return _timed(MoveToPose(name, cfg.motion, cfg.tree), cfg)
+
+
+def _together(name: str, *children: py_trees.behaviour.Behaviour) -> Parallel:
+    """The children at once, SUCCESS when all succeed; the first failure stops the others (their
+    terminate() holds the arm or the fingers where they are)."""
+    return Parallel(name, policy=ParallelPolicy.SuccessOnAll(synchronise=True), children=list(children))
 
 
 def _confirm(name: str, cfg: CellConfig) -> ConsistencyCheck:
@@ -238,13 +245,17 @@ def pick_object(cfg: CellConfig) -> Sequence:
         "Pick object",
         memory=True,
         children=[
-            _ready_pose("Ready pose", cfg),
-            _open("Open gripper", cfg),
+            # The fingers open while the arm moves (nothing is held at an attempt's start: the
+            # last one released at the bin or its recovery opened and accounted for it).
+            _together("Ready and open", _ready_pose("Ready pose", cfg), _open("Open gripper", cfg)),
             # Picking again (after a slip): every object seen before must still be on the belt.
             CheckNothingLost("Nothing lost?", cfg.tree, cfg.consistency),
             acquire_grasp(cfg),
-            _open("Pre-shape gripper", cfg, preshape=True),
-            _timed(Move("Approach", "approach", cfg.motion, cfg.tree), cfg),
+            _together(
+                "Approach and pre-shape",
+                _timed(Move("Approach", "approach", cfg.motion, cfg.tree), cfg),
+                _open("Pre-shape gripper", cfg, preshape=True),
+            ),
             _vertical("Descend", cfg, "grasp"),
             grip(cfg),
             _timed(Lift("Lift", cfg.kinematics, cfg.motion, cfg.gripper), cfg),

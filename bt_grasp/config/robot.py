@@ -187,6 +187,9 @@ class GripperConfig:
     # Before the approach the fingers open to the grasp's width plus this on each side (not
     # wider than max_opening_m), so they do not land on a neighbouring object.
     preshape_margin_m: float = 0.015
+    # At the bin the fingers open to the held width plus this on each side (not wider than
+    # max_opening_m): the object falls free; opening fully would cost the time of the travel.
+    release_margin_m: float = 0.015
     # The fingers' width is the second witness of a grasp (docs/outcomes.md): fingers that
     # moved less than this did not close, fingers within this of fully closed hold nothing, and
     # fingers this much narrower than where they first held the object have closed through it.
@@ -201,6 +204,7 @@ class GripperConfig:
             self.hold_width_tolerance_m, "hold_width_tolerance_m", 0, self.max_opening_m / 2, low_open=True
         )
         require_in(self.preshape_margin_m, "preshape_margin_m", 0, GRIPPER_MAX_OPENING_M)
+        require_in(self.release_margin_m, "release_margin_m", 0, GRIPPER_MAX_OPENING_M, low_open=True)
         require_in(self.close_force_n, "close_force_n", 0, GRIPPER_MAX_FORCE_N, low_open=True)
         # Each pad reads the squeeze it is under: a threshold above the closing force is never met.
         require_in(self.contact_threshold_n, "contact_threshold_n", 0, self.close_force_n, low_open=True)

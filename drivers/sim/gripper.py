@@ -36,6 +36,9 @@ class SimGripper:
         self._still_since = 0.0
         self._taxel_mode: str | None = None  # None, "zero" or "noise" (taxel_dropout)
         self._speed = 0.0
+        # Closing: the time both pads have read contact with the fingers still (-1: not yet).
+        self._closing = False
+        self._contact_since = -1.0
         world.attach(reset=self._reset, control=self._control)
 
     def _reset(self) -> None:
@@ -46,6 +49,7 @@ class SimGripper:
         self._status = MotionStatus.IDLE
         self._fault = None
         self._taxel_mode = None
+        self._closing = False
         self._world.set_slip_pending(False)
         self._speed = cfg.sim.finger_speed_m_s / 2.0
         self._world.set_finger_force_limit(cfg.gripper.close_force_n)
@@ -77,6 +81,7 @@ class SimGripper:
         w.set_finger_force_limit(w.cfg.gripper.close_force_n)
         w.set_noslip(False)
         self._begin(target / 2.0)
+        self._closing = False
 
     def close(self, force_n: float, width_m: float = 0.0) -> None:
         w = self._world
@@ -97,6 +102,7 @@ class SimGripper:
         w.set_noslip(True)  # from now until the next open, the fingers may hold an object
         # No close: the command completes but the fingers stay where they are.
         self._begin(self._set if no_close else min(float(width_m), w.cfg.gripper.max_opening_m) / 2)
+        self._closing = not no_close
 
     def poll(self) -> MotionStatus:
         w = self._world
@@ -139,16 +145,39 @@ class SimGripper:
 
     def _begin(self, goal_half: float) -> None:
         now = self._world.time_s()
+        self._contact_since = -1.0
         self._goal = goal_half
         self._t_cmd = now
         self._still_since = now
         self._status = MotionStatus.RUNNING
+
+    def _stop_on_contact(self, now: float) -> None:
+        """The close ends on contact, as a grasping gripper's firmware ends it: once both pads
+        read more than ``gripper.contact_threshold_n`` (through the taxels' faults, as the
+        firmware would read them) with the fingers still for ``sim.finger_settle_s``, the set
+        point goes to the goal at once: the force-limited servo then presses with its limit
+        and holds it, as at the end of a full close, without ramping the set point through
+        the object first (docs/sim_physics.md#the-gripper)."""
+        w = self._world
+        still = np.max(np.abs(w.finger_dq())) <= FINGER_STILL_M_S
+        pads = self.state().pad_forces_n()
+        if not (still and float(np.min(pads)) > w.cfg.gripper.contact_threshold_n):
+            self._contact_since = -1.0
+            return
+        if self._contact_since < 0.0:
+            self._contact_since = now
+        elif now - self._contact_since >= w.cfg.sim.finger_settle_s:
+            self._set = self._goal
+            self._still_since = self._contact_since
+            self._closing = False
 
     def _hold_here(self) -> None:
         half = float(np.mean(self._world.finger_q()))
         self._set = self._goal = half
 
     def _control(self, now: float, dt: float) -> None:
+        if self._closing and self._set != self._goal and self._status is MotionStatus.RUNNING:
+            self._stop_on_contact(now)
         if self._set != self._goal:
             step = self._speed * dt
             delta = self._goal - self._set
