@@ -435,3 +435,50 @@ def test_arm_reflex_happens_at_the_set_rate():
     assert failed == c.faults.counts.fired["arm_reflex"]
     assert within_binomial(failed, RATE_TRIALS, 0.25)
     c.disconnect()
+
+
+def test_the_camera_delivers_frames_at_its_rate_in_cell_time(cell):
+    # A free-running 30 fps camera: each grab waits for the next frame not yet delivered,
+    # frame k exposed at k / 30 s (to the 2 ms physics step).
+    fps, step = cell.cfg.sim.camera_fps, cell.model.opt.timestep
+    assert fps == 30.0
+    stamps = [cell.camera.grab().stamp_s for _ in range(15)]
+    gaps = np.diff(stamps)
+    assert np.all(gaps > 1 / fps - step) and np.all(gaps < 1 / fps + step)
+    assert stamps[-1] - stamps[0] == pytest.approx(14 / fps, abs=step)  # the check's 15 frames
+    # After a pause the next grab takes the next exposure, not a stale one.
+    cell.clock.sleep(0.1)
+    t = cell.clock.now_s()
+    assert 0.0 <= cell.camera.grab().stamp_s - t < 1 / fps + step
+
+
+def test_a_camera_without_a_rate_delivers_at_once():
+    c = SimCell(CellConfig().with_section("sim", camera_fps=0.0), seed=0)
+    c.connect()
+    try:
+        t = c.clock.now_s()
+        assert [c.camera.grab().stamp_s for _ in range(3)] == [t, t, t]
+    finally:
+        c.disconnect()
+
+
+def test_a_close_on_an_object_ends_on_contact_and_holds_the_grip_force(cell, ik):
+    # The close ends once both pads read contact with the fingers still, long before the set
+    # point would have ramped through the object to zero width; the servo then holds the force.
+    truth = cell.spawn([("wood_block", 3)], seed=11)[0]
+    closed, _ = pick(cell, ik, truth, lift=False)
+    g = cell.cfg.gripper
+    np.testing.assert_allclose(closed.pad_forces_n(), g.close_force_n, rtol=SQUEEZE_RTOL)
+    ramp_s = closed.width_m / cell.cfg.sim.finger_speed_m_s  # the set point's way from there to 0
+    cell.gripper.open(closed.width_m + 0.02)
+    run_until_done(cell.gripper.poll, cell.clock)
+    t0 = cell.clock.now_s()
+    cell.gripper.close(g.close_force_n)
+    run_until_done(cell.gripper.poll, cell.clock)
+    took = cell.clock.now_s() - t0
+    # From 1 cm each side: 0.2 s to the object (0.1 m/s for both fingers together), then the
+    # contact's settle time, where ramping the set point on to zero width would take another
+    # width / speed.
+    reach_s = 0.02 / cell.cfg.sim.finger_speed_m_s
+    assert took < reach_s + 0.5 * ramp_s
+    np.testing.assert_allclose(cell.gripper.state().pad_forces_n(), g.close_force_n, rtol=SQUEEZE_RTOL)

@@ -90,6 +90,10 @@ class SimConfig:
 
     timestep_s: float = 0.002
     camera_noise_std: float = 2.0  # grey levels, per pixel
+    # Frames a second of the free-running camera (a grab waits for the next one, in cell
+    # time); 0: a frame whenever asked. 30: a usual free-running rate of a 2.3 MP industrial
+    # camera (the thesis does not give its camera's); set it to the cell's camera's.
+    camera_fps: float = 30.0
     seed: int = 0
     # The belt's top surface in the base frame (thesis 4.5.1: x -0.481..0.935, y 0.355..0.547);
     # its top is at kinematics.belt_height_m. The camera maps perception.roi_px onto it.
@@ -194,6 +198,7 @@ class SimConfig:
         require_in(self.trial_hold_s, "trial_hold_s", 0.0, 600.0)
         require_in(self.trial_lost_s, "trial_lost_s", 0.0, 1.0)
         require_in(self.camera_noise_std, "camera_noise_std", 0, 255)  # grey levels of mono8
+        require_in(self.camera_fps, "camera_fps", 0, 1000.0)
         require_seed(self.seed, "seed")
         for name in ("belt_x_range_m", "belt_y_range_m"):
             lo, hi = getattr(self, name)

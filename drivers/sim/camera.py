@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import atexit
+import math
 
 import mujoco
 import numpy as np
@@ -18,6 +19,12 @@ LUMA = np.array([0.299, 0.587, 0.114], dtype=np.float32)
 class SimCamera:
     """Renders the belt's ROI into a full mono8 frame, with seeded Gaussian sensor noise.
 
+    Frames come at ``sim.camera_fps`` (default 30), as a free-running camera exposes them: a
+    grab waits, in the cell's clock, for the next frame not yet delivered (the physics runs
+    meanwhile), and the frame's ``stamp_s`` is when it came. So 15 frames of the consistency
+    check take half a second of cell time at 30 frames a second, as they would on a real cell.
+    ``camera_fps = 0``: a frame whenever asked, no wait.
+
     The injected fault ``camera_drop`` (drawn per grab): no frame, or an all-black one.
     """
 
@@ -26,6 +33,7 @@ class SimCamera:
         self._renderer: mujoco.Renderer | None = None
         self._lens_view: DistortedView | None = None
         self._seq = 0
+        self._frame_k = -1  # the index of the last frame delivered (frame k is at k / fps)
         self._noise_rng = np.random.default_rng([world.seed, 2000])
         world.attach(reset=self._reset)
 
@@ -33,6 +41,7 @@ class SimCamera:
         """The sensor noise starts again from the world's seed (a reset world is a new run)."""
         self._noise_rng = np.random.default_rng([self._world.seed, 2000])
         self._seq = 0
+        self._frame_k = -1
 
     def connect(self) -> None:
         self._world.connect()
@@ -77,9 +86,25 @@ class SimCamera:
             self._lens_view = DistortedView(self.lens(), mono.shape[1], mono.shape[0])
         return self._lens_view.apply(mono)
 
+    def _wait_for_frame(self) -> None:
+        """Let the cell run until the next frame after the last one delivered is exposed."""
+        w = self._world
+        fps = w.cfg.sim.camera_fps
+        if fps <= 0:
+            return
+        now = w.time_s()
+        k = max(self._frame_k + 1, math.ceil(now * fps - 1e-9))
+        dt = w.timestep_s()
+        # Up to the first physics step at or after the exposure (frame k at k / fps).
+        n = math.ceil((k / fps - now) / dt - 1e-9)
+        if n > 0:
+            w.step(n)
+        self._frame_k = k
+
     def grab(self) -> Frame | None:
         w = self._world
         pc = w.cfg.perception
+        self._wait_for_frame()
         stamp = w.time_s()
         frame = np.zeros((pc.frame_height_px, pc.frame_width_px), dtype=np.uint8)
         if w.faults.draw("camera_drop"):

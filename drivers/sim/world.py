@@ -169,6 +169,9 @@ class SimWorld:
     def time_s(self) -> float:
         return float(self._live().data.time)
 
+    def timestep_s(self) -> float:
+        return float(self._live().model.opt.timestep)
+
     def step_for(self, duration_s: float) -> int:
         """Run the physics for duration_s (rounded to whole steps, the rest carried over)."""
         if duration_s < 0:
