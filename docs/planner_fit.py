@@ -2,6 +2,7 @@
 
     python docs/planner_fit.py run [--seeds 2] [--candidates 4] [--hold 5] [--force]
     python docs/planner_fit.py fit
+    python docs/planner_fit.py fit-outcomes [--table RECORDS.csv]
 
 ``run``: for every object of the simulated cell, every belt area and ``--seeds`` seeds, the
 object placed as :class:`~bt_grasp.drivers.sim.grasp_trial.GraspTrialRunner` places it, one
@@ -211,6 +212,57 @@ def fit(args: argparse.Namespace) -> int:
     return 0
 
 
+OUTCOMES = Path(__file__).parent / "results" / "grasp_outcomes" / "records.csv"
+
+
+def fit_outcomes(args: argparse.Namespace) -> int:
+    """The weights fitted on a grasp-outcome campaign's feasible grasps (docs/grasp_models.md):
+    the rows the planner could have chosen, held out object by object, each scene's choice among
+    its executed feasible grasps by the fitted weights beside the prior's and a random one's."""
+    with open(args.table, newline="") as fh:
+        rows = [
+            r for r in csv.DictReader(fh) if r["outcome"] != "not the grasp" and float(r["feasible"]) == 1.0
+        ]
+    x = np.array([[float(r[n]) for n in TERM_NAMES] for r in rows])
+    y = np.array([int(r["held"]) for r in rows])
+    prior = np.asarray(CellConfig().grasp.choice_weights, dtype=float)
+    print(f"{len(rows)} feasible grasps decided by the grasp: {int(y.sum())} held, {int((1 - y).sum())} not")
+    tally = {k: [0.0, 0] for k in ("fitted", "prior", "random", "best of executed")}
+    for held_out in sorted({r["object"] for r in rows}):
+        train = np.array([r["object"] != held_out for r in rows])
+        try:
+            weights = np.asarray(fit_choice_weights(x[train], y[train]).weights)
+        except PlanningError:
+            weights = prior
+        scenes: dict[str, list[int]] = {}
+        for i, r in enumerate(rows):
+            if r["object"] == held_out:
+                scenes.setdefault(r["scene"], []).append(i)
+        for idx in scenes.values():
+            if len(idx) < 2:
+                continue
+            for key, w in (("fitted", weights), ("prior", prior)):
+                tally[key][0] += y[idx[int(np.argmax(x[idx] @ w))]]
+                tally[key][1] += 1
+            tally["random"][0] += float(np.mean(y[idx]))
+            tally["random"][1] += 1
+            tally["best of executed"][0] += float(max(y[idx]))
+            tally["best of executed"][1] += 1
+    print(
+        "chosen grasp held, leave one object out: "
+        + ", ".join(f"{k} {v[0] / max(v[1], 1):.3f} ({v[0]:.1f}/{v[1]})" for k, v in tally.items())
+    )
+    fit_all = fit_choice_weights(x, y)
+    print(
+        "weights fitted on all rows:", ", ".join(f"{n} {w:.3f}" for n, w in zip(TERM_NAMES, fit_all.weights))
+    )
+    print(
+        f"log loss {fit_all.log_loss:.4f} (constant model: {fit_all.log_loss_constant:.4f});"
+        f" prior {tuple(float(w) for w in prior)}"
+    )
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=(__doc__ or "").split("\n\n")[0])
     sub = p.add_subparsers(dest="command", required=True)
@@ -224,6 +276,9 @@ def main(argv: list[str] | None = None) -> int:
     r.set_defaults(func=run)
     f = sub.add_parser("fit", help="fit and evaluate on the table (leave one object out)")
     f.set_defaults(func=fit)
+    o = sub.add_parser("fit-outcomes", help="fit on a grasp-outcome campaign's feasible grasps")
+    o.add_argument("--table", default=str(OUTCOMES), help="bt-grasp sim outcomes records")
+    o.set_defaults(func=fit_outcomes)
     args = p.parse_args(argv)
     return int(args.func(args))
 
