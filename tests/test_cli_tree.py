@@ -115,7 +115,7 @@ def test_depth_folds_subtrees_into_one_node(tmp_path, capsys):
         "{-} Pick and place",
         "    --> Start attempt",
         "    [o] Attempt",
-        "        [-] Guarded pick [+80]",
+        "        [-] Guarded pick [+82]",
         "        {-} Arm fault recovery [+22]",
         "    --> Record outcome",
     ]
