@@ -119,7 +119,7 @@ def test_depth_folds_subtrees_into_one_node(tmp_path, capsys):
         "        {-} Arm fault recovery [+22]",
         "    --> Record outcome",
     ]
-    assert 80 + 22 + 6 == len(NAMES)
+    assert 82 + 22 + 6 == len(NAMES)
     out = tmp_path / "top.svg"
     assert main(["tree", "--format", "svg", "--depth", "2", "--out", str(out)]) == 0
     texts = [t for t, _ in _svg_texts(out)]
