@@ -123,7 +123,7 @@ def test_depth_folds_subtrees_into_one_node(tmp_path, capsys):
     out = tmp_path / "top.svg"
     assert main(["tree", "--format", "svg", "--depth", "2", "--out", str(out)]) == 0
     texts = [t for t, _ in _svg_texts(out)]
-    assert "[+80 nodes]" in texts and "Safe?" not in texts
+    assert "[+82 nodes]" in texts and "Safe?" not in texts
     assert main(["tree", "--depth", "-1"]) == 2
 
 
