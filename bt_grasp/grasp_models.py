@@ -304,6 +304,7 @@ def evaluate_grasp_model(
     from bt_grasp.stability_evaluation import (
         best_single_feature,
         drop_duplicates,
+        evaluation_info,
         grouped_grid_search,
         scores,
     )
@@ -315,15 +316,16 @@ def evaluate_grasp_model(
     metrics = scores(y_te, model.predict(Xd[te]))
     rule = best_single_feature(Xd[tr], yd[tr], rows.names)
     model.info = {
-        "source": source or "grasp-outcome records",
-        "seed": seed,
-        "split": "grouped by scene, duplicates dropped",
-        "n_records": int(len(yd)),
-        "duplicates_dropped": dropped,
-        "n_train": int(len(tr)),
-        "n_test": int(len(te)),
-        "best_params": best,
-        "cv_balanced_accuracy": cv_score,
+        **evaluation_info(
+            source or "grasp-outcome records",
+            seed,
+            "grouped by scene, duplicates dropped",
+            len(yd),
+            dropped,
+            (tr, te),
+            best,
+            cv_score,
+        ),
         "metrics": metrics,
     }
     return GraspModelEvaluation(

@@ -192,6 +192,30 @@ def grouped_grid_search(
     return tr, te, best, float(search.best_score_)
 
 
+def evaluation_info(
+    source: str,
+    seed: int,
+    split: str,
+    n_records: int,
+    dropped: int,
+    parts: tuple[np.ndarray, np.ndarray],
+    best: dict[str, int],
+    cv_score: float,
+) -> dict[str, Any]:
+    """What a model evaluated on a grouped split says about itself (its file's ``info``)."""
+    return {
+        "source": source,
+        "seed": seed,
+        "split": split,
+        "n_records": int(n_records),
+        "duplicates_dropped": dropped,
+        "n_train": int(len(parts[0])),
+        "n_test": int(len(parts[1])),
+        "best_params": best,
+        "cv_balanced_accuracy": cv_score,
+    }
+
+
 def evaluate_stability(
     X: Any, y: Any, groups: Any, cfg: Any, seed: int = 0, split: str = SPLIT_GROUPED, source: str = ""
 ) -> StabilityEvaluation:
@@ -214,17 +238,16 @@ def evaluate_stability(
         tr, te, best, cv_score = grouped_grid_search(Xd, yd, gd, cfg, seed)
         model = StabilityModel(random_state=seed, **best).fit(Xd[tr], yd[tr])
         model.metrics = Metrics.compute(yd[te], model.predict(Xd[te]))
-        model.info = {
-            "source": source or "records",
-            "seed": seed,
-            "split": "grouped by (records file, object, area), duplicates dropped",
-            "n_records": int(len(yd)),
-            "duplicates_dropped": dropped,
-            "n_train": int(len(tr)),
-            "n_test": int(len(te)),
-            "best_params": best,
-            "cv_balanced_accuracy": cv_score,
-        }
+        model.info = evaluation_info(
+            source or "records",
+            seed,
+            "grouped by (records file, object, area), duplicates dropped",
+            len(yd),
+            dropped,
+            (tr, te),
+            best,
+            cv_score,
+        )
     rule = best_single_feature(Xd[tr], yd[tr])
     y_te = yd[te]
     return StabilityEvaluation(
