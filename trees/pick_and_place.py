@@ -10,7 +10,7 @@ Shape (recoveries are the later children of Selectors, in the order they are tri
           Pick or skip                      Selector (memory)
             Re-perceive if lost             RetryOnLostObject (cause "slip" only)
               Pick object                   Sequence (memory): the normal path
-                Ready and open              Parallel: the ready pose, the fingers open
+                Ready pose, Open gripper    the fingers open once the arm has stopped
                 Nothing lost?               (after a slip) every object seen before is seen, or "dropped"
                 Acquire grasp               Selector (memory)
                   Best grasp                Confirm grasp (15 hits; again up to 3 times) ->
@@ -20,6 +20,7 @@ Shape (recoveries are the later children of Selectors, in the order they are tri
                   Next-best grasp           Retry over the candidates -> gate -> plan
                   Advance conveyor          (if it helps) advance, re-perceive, gate, plan
                 Approach and pre-shape      Parallel: approach; open to the grasp's width + margins
+                                            (the fingers, opened fully at the ready pose, hold nothing)
                 Descend
                 Grip                        Selector (memory)
                   Close and check           close, tactile check, "Will it hold?" (the tactile model)
@@ -245,9 +246,12 @@ def pick_object(cfg: CellConfig) -> Sequence:
         "Pick object",
         memory=True,
         children=[
-            # The fingers open while the arm moves (nothing is held at an attempt's start: the
-            # last one released at the bin or its recovery opened and accounted for it).
-            _together("Ready and open", _ready_pose("Ready pose", cfg), _open("Open gripper", cfg)),
+            # Open only once the arm has stopped at the ready pose: after a slip the object may
+            # still be wedged between the fingers, and fingers that open while the arm moves
+            # throw it with the arm's speed (the fault matrix's slip row lost objects off the
+            # belt that way); at rest it falls where the camera sees it.
+            _ready_pose("Ready pose", cfg),
+            _open("Open gripper", cfg),
             # Picking again (after a slip): every object seen before must still be on the belt.
             CheckNothingLost("Nothing lost?", cfg.tree, cfg.consistency),
             acquire_grasp(cfg),
