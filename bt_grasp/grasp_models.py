@@ -36,7 +36,7 @@ from bt_grasp.decision_tree import TreeArrays
 from bt_grasp.errors import InputError
 from bt_grasp.grasp.features import GEOMETRY_FEATURES
 from bt_grasp.inputs import read_input_text
-from bt_grasp.model_file import ModelDocument, ModelFileError, read_model_file, write_model_file
+from bt_grasp.model_file import ModelDocument, read_model_file, write_model_file
 from bt_grasp.stability import FAILURE, SUCCESS, TrainingError, _versions
 
 KIND_GEOMETRY = "geometry"
@@ -217,10 +217,7 @@ class GraspModel:
     def load(cls, path: str | Path, kind: str) -> GraspModel:
         """A model file of ``kind``; GraspModelError naming what differs."""
         p = Path(path)
-        try:
-            doc = read_model_file(p, GraspModelError)
-        except ModelFileError as exc:
-            raise GraspModelError(str(exc)) from None
+        doc = read_model_file(p, GraspModelError)
         if doc.kind != kind:
             raise GraspModelError(f"{p}: a '{doc.kind}' model, not a {kind} grasp model")
         if doc.feature_names != FEATURES_OF[kind]:

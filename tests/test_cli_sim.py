@@ -165,4 +165,4 @@ def test_sim_outcomes_writes_one_row_a_trial_and_keeps_what_exists(tmp_path, cap
     assert main([*args, "--out", str(out)]) == 2  # exists: nothing is replaced without --force
     assert out.read_bytes() == before
     assert main(["sim", "outcomes", "--objects", "nope", "--out", str(tmp_path / "x.csv")]) == 2
-    assert "--objects: 'nope' is not among" in capsys.readouterr().err
+    assert "--objects: unknown object 'nope'" in capsys.readouterr().err

@@ -28,7 +28,7 @@ on a camera frame): pre-shape, descend, close, check the taxels, lift, carry, ho
 or lost later: see ``lifted`` and ``dropped``) or "other" (an arm fault). Exit 0 whatever the
 grasp's outcome; 2 for bad input (a malformed ``--grasp``, contacts wider than the gripper).
 
-``bt-grasp sim outcomes --out RECORDS.csv [--objects A,B] [--areas 1,2,3,4] [--per-area N]
+``bt-grasp sim outcomes --out RECORDS.csv [--objects simple|complex|all|A,B] [--areas 1,2,3,4] [--per-area N]
 [--drawn K] [--hold S] [--rotations R] [--seed S] [--jobs N] [--config FILE] [--force]``: a
 grasp-outcome campaign (drivers/sim/grasp_campaign.py, docs/grasp_models.md): ``--per-area``
 scenes of every object in every area; on each the novel planner's grasp, the thesis method's and
@@ -98,8 +98,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "outcomes", help="a grasp-outcome campaign: the records the grasp models learn from"
     )
     c.add_argument("--out", required=True, metavar="RECORDS.csv", help="where to write the records")
-    c.add_argument("--objects", default="", metavar="A,B", help="comma-separated (default: every object)")
-    c.add_argument("--areas", default="", metavar="1,2", help="comma-separated belt areas (default: all)")
+    c.add_argument(
+        "--objects", default="all", metavar="SET|A,B", help="simple, complex, all (default) or object names"
+    )
+    c.add_argument(
+        "--areas", default="1,2,3,4", metavar="1,2", help="comma-separated belt areas (default: all)"
+    )
     c.add_argument(
         "--per-area",
         type=arguments.int_in(1, 10000),
@@ -221,27 +225,18 @@ def run_grasp(args: argparse.Namespace) -> int:
     return 0
 
 
-def _names(text: str, valid: tuple[str, ...], what: str) -> list[str]:
-    names = [t.strip() for t in text.split(",") if t.strip()] if text else list(valid)
-    bad = [n for n in names if n not in valid]
-    if bad or not names:
-        raise InputError(f"{what}: '{','.join(bad) or text}' is not among {', '.join(valid)}")
-    return names
-
-
 def run_outcomes(args: argparse.Namespace) -> int:
     import csv
     import io
     import sys
 
     from bt_grasp.drivers.sim.grasp_campaign import COLUMNS, CampaignSpec, campaign_scenes, run_campaign
-    from bt_grasp.drivers.sim.objects import OBJECT_NAMES
+    from bt_grasp.experiment import parse_areas, parse_objects
     from bt_grasp.progress import Progress
 
     cfg = load_config(args.config)
-    objects = _names(args.objects, OBJECT_NAMES, "--objects")
-    all_areas = tuple(str(a) for a in range(1, len(cfg.sim.belt_areas_m) + 1))
-    areas = [int(a) for a in _names(args.areas, all_areas, "--areas")]
+    objects = parse_objects(args.objects)
+    areas = parse_areas(args.areas)
     out = Path(args.out)
     if out.suffix.lower() != ".csv":
         raise InputError(f"{out}: --out must be a .csv file")

@@ -95,15 +95,14 @@ def write_tree_picture(
     from bt_grasp.stability import FAILURE, FEATURES, SUCCESS
 
     names = {FAILURE: "failure", SUCCESS: "success"}
+    # The gate's model (the gate's features), or a grasp model fitted in this process.
+    estimator = model.estimator if feature_names is None else model.estimator_
     fig, ax = plt.subplots(figsize=TREE_FIGURE_SIZE_IN)
     try:
         plot_tree(
-            model.estimator if feature_names is None else model.estimator_,
+            estimator,
             feature_names=list(FEATURES if feature_names is None else feature_names),
-            class_names=[
-                names[int(c)]
-                for c in (model.estimator if feature_names is None else model.estimator_).classes_
-            ],
+            class_names=[names[int(c)] for c in estimator.classes_],
             filled=True,
             rounded=True,
             impurity=True,

@@ -35,12 +35,16 @@ TERM_NAMES = ("balance", "alignment", "contact", "margin", "clearance")
 MARGIN_SHARE = 0.1  # of the width range, where the margin term reaches 1
 
 
-def balance_term(p1: np.ndarray, p2: np.ndarray, com: tuple[float, float], r_max_px: float) -> np.ndarray:
-    """1 - (distance of the centre of mass from the closing line) / r_max, clipped to [0, 1]."""
+def closing_line_arm(p1: np.ndarray, p2: np.ndarray, com: tuple[float, float]) -> np.ndarray:
+    """The distance of the centre of mass from each closing line p1 -> p2 (px): gravity's lever."""
     e = p2 - p1
     d = np.hypot(e[:, 0], e[:, 1])
-    arm = np.abs(e[:, 0] * (com[1] - p1[:, 1]) - e[:, 1] * (com[0] - p1[:, 0])) / d
-    return np.clip(1.0 - arm / r_max_px, 0.0, 1.0)
+    return np.abs(e[:, 0] * (com[1] - p1[:, 1]) - e[:, 1] * (com[0] - p1[:, 0])) / d
+
+
+def balance_term(p1: np.ndarray, p2: np.ndarray, com: tuple[float, float], r_max_px: float) -> np.ndarray:
+    """1 - (distance of the centre of mass from the closing line) / r_max, clipped to [0, 1]."""
+    return np.clip(1.0 - closing_line_arm(p1, p2, com) / r_max_px, 0.0, 1.0)
 
 
 def alignment_cos_min(cfg: GraspConfig) -> float:

@@ -28,9 +28,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from bt_grasp.config import GraspConfig
-from bt_grasp.grasp.choice import alignment_term, balance_term, margin_term
+from bt_grasp.grasp.choice import alignment_term, balance_term, closing_line_arm, margin_term
 from bt_grasp.grasp.footprint import sweep_pads
-from bt_grasp.grasp.search import PairTable, search_table
+from bt_grasp.grasp.novel import facing_pairs
+from bt_grasp.grasp.search import PairTable
 from bt_grasp.grasp.terms import DEG_TO_RAD, centre_of_mass, centre_radius
 from bt_grasp.perception import DetectedObject, Occupancy
 
@@ -83,25 +84,11 @@ class PairFeatures:
 def _facing_table(
     obj: DetectedObject, cfg: GraspConfig, rotations: int
 ) -> tuple[PairTable, np.ndarray, np.ndarray]:
-    """The search's pairs within the wide cone, both kinds for an object with holes, each once."""
+    """The novel planner's pairs (:func:`.novel.facing_pairs`) within the wide cone."""
     # The search drops points facing neither way along a row by more than the cone allows
     # (its facing limit): searched with the wide cone, only points facing away are dropped.
     wide = dataclasses.replace(cfg, friction_cone_deg=WIDE_CONE_DEG, rotations=max(cfg.rotations, rotations))
-    cos_min = math.cos(WIDE_CONE_DEG * DEG_TO_RAD)
-    tables = [search_table(obj, wide, cos_min)]
-    if obj.holes_px:
-        other = dataclasses.replace(obj, kind="single" if obj.kind == "double" else "double")
-        tables.append(search_table(other, wide, cos_min))
-    base = tables[0][0]
-    cols = ("i", "j", "d_px", "eu_px", "ev_px")
-    merged = {c: np.concatenate([getattr(t[0], c) for t in tables]) for c in cols}
-    cos1 = np.concatenate([t[1] for t in tables])
-    cos2 = np.concatenate([t[2] for t in tables])
-    key = merged["i"] * len(base.points) + merged["j"]
-    _, first = np.unique(key, return_index=True)
-    first.sort()
-    table = dataclasses.replace(base, **{c: merged[c].take(first) for c in cols})
-    return table, cos1.take(first), cos2.take(first)
+    return facing_pairs(obj, wide, math.cos(WIDE_CONE_DEG * DEG_TO_RAD))
 
 
 def pair_features(
@@ -127,13 +114,14 @@ def pair_features(
     com = centre_of_mass(obj.outer_px, tuple(obj.holes_px))
     mean, r_max = centre_radius(table.points[: len(np.asarray(obj.outer_px).reshape(-1, 2))])
     centre = com if com is not None else mean
+    arm = closing_line_arm(p1, p2, centre)
     balance = balance_term(p1, p2, centre, r_max)
-    ed = p2 - p1
-    arm = np.abs(ed[:, 0] * (centre[1] - p1[:, 1]) - ed[:, 1] * (centre[0] - p1[:, 0])) / d
     ang1 = np.degrees(np.arccos(np.clip(cos1, -1.0, 1.0)))
     ang2 = np.degrees(np.arccos(np.clip(cos2, -1.0, 1.0)))
     pads_free = fp.free[:k] & fp.free[k:]
     in_cone = np.minimum(cos1, cos2) >= math.cos(cfg.friction_cone_deg * DEG_TO_RAD)
+    contact_worst = np.minimum(fp.contact[:k], fp.contact[k:])
+    clearance_worst = np.minimum(fp.clearance[:k], fp.clearance[k:])
     values = np.stack(
         [
             d,
@@ -144,15 +132,15 @@ def pair_features(
             np.minimum(ang1, ang2),
             arm,
             arm / r_max,
-            np.minimum(fp.contact[:k], fp.contact[k:]),
+            contact_worst,
             np.maximum(fp.contact[:k], fp.contact[k:]),
-            np.minimum(fp.clearance[:k], fp.clearance[k:]),
+            clearance_worst,
             pads_free.astype(float),
             balance,
             alignment_term(cos1, cos2, cfg),
-            np.minimum(fp.contact[:k], fp.contact[k:]),
+            contact_worst,  # the planner's contact term is the worse pad's share
             margin_term(d, opening, cfg),
-            np.minimum(fp.clearance[:k], fp.clearance[k:]),
+            clearance_worst,
             (in_cone & pads_free & (opening <= cfg.max_width_px) & (d >= cfg.min_width_px)).astype(float),
         ],
         axis=1,

@@ -97,8 +97,11 @@ def _pairs_and_bounds(obj: DetectedObject, cfg: GraspConfig) -> tuple[NovelPairs
     return pairs, _bounds(pairs, cfg)
 
 
-def _novel_pairs_numpy(obj: DetectedObject, cfg: GraspConfig) -> NovelPairs:
-    cos_min = math.cos(cfg.friction_cone_deg * DEG_TO_RAD)
+def facing_pairs(
+    obj: DetectedObject, cfg: GraspConfig, cos_min: float
+) -> tuple[PairTable, np.ndarray, np.ndarray]:
+    """The search's pairs within ``cos_min`` and their contact cosines: for an object with
+    holes both kinds of pairs, each pair once (its first find, in search order)."""
     table, cos1, cos2 = search_table(obj, cfg, cos_min)
     assert cos1 is not None and cos2 is not None  # search_table gives them with cos_min
     if obj.holes_px:
@@ -119,7 +122,11 @@ def _novel_pairs_numpy(obj: DetectedObject, cfg: GraspConfig) -> NovelPairs:
     first.sort()
     found = table
     table = _with_pair_columns(found, lambda c: getattr(found, c).take(first))
-    cos1, cos2 = cos1.take(first), cos2.take(first)
+    return table, cos1.take(first), cos2.take(first)
+
+
+def _novel_pairs_numpy(obj: DetectedObject, cfg: GraspConfig) -> NovelPairs:
+    table, cos1, cos2 = facing_pairs(obj, cfg, math.cos(cfg.friction_cone_deg * DEG_TO_RAD))
     com = centre_of_mass(obj.outer_px, tuple(obj.holes_px))
     outer = table.points[: len(np.asarray(obj.outer_px).reshape(-1, 2))]
     mean, r_max = centre_radius(outer)

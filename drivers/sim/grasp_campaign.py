@@ -29,8 +29,7 @@ import numpy as np
 from bt_grasp.config import CellConfig
 from bt_grasp.errors import InputError
 from bt_grasp.grasp.features import GEOMETRY_FEATURES, pair_features
-from bt_grasp.perception import detect
-from bt_grasp.scene import ScenePlanner
+from bt_grasp.scene import ScenePlanner, plan_object
 from bt_grasp.vocabulary import (
     CAUSE_IK,
     CAUSE_OTHER,
@@ -128,7 +127,6 @@ def _runner(spec: CampaignSpec) -> dict[str, Any]:
             spec=spec,
             runner=GraspTrialRunner(spec.cfg).__enter__(),
             novel=ScenePlanner(spec.cfg, METHOD_NOVEL),
-            thesis=ScenePlanner(spec.cfg, METHOD_THESIS),
         )
     return _WORKER
 
@@ -143,7 +141,9 @@ def run_scene(spec: CampaignSpec, scene: Scene) -> list[dict[str, Any]]:
     frame = runner.cell.camera.grab()
     if frame is None:
         return []
-    perception = detect(frame.image, spec.cfg.perception)
+    # One detection: the novel planner's, whose target the thesis method plans too.
+    novel = w["novel"].plan(frame.image)
+    perception = novel.perception
     target = perception.target()
     if target is None:
         return []
@@ -151,8 +151,8 @@ def run_scene(spec: CampaignSpec, scene: Scene) -> list[dict[str, Any]]:
     if len(pairs) == 0:
         return []
     todo: list[tuple[str, int, float | None]] = []
-    for source, planner in (("novel", w["novel"]), ("thesis", w["thesis"])):
-        plan = planner.plan(frame.image).plan
+    thesis = plan_object(target, perception, spec.cfg, METHOD_THESIS)
+    for source, plan in (("novel", novel.plan), ("thesis", thesis)):
         if plan is not None and plan.best is not None:
             g = plan.best
             todo.append((source, pairs.nearest(g.p1_px, g.p2_px), g.opening_px))

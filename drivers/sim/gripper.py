@@ -159,9 +159,9 @@ class SimGripper:
         and holds it, as at the end of a full close, without ramping the set point through
         the object first (docs/sim_physics.md#the-gripper)."""
         w = self._world
+        # The taxels are read (every physics step of a close) only once the fingers are still.
         still = np.max(np.abs(w.finger_dq())) <= FINGER_STILL_M_S
-        pads = self.state().pad_forces_n()
-        if not (still and float(np.min(pads)) > w.cfg.gripper.contact_threshold_n):
+        if not (still and float(np.min(self.state().pad_forces_n())) > w.cfg.gripper.contact_threshold_n):
             self._contact_since = -1.0
             return
         if self._contact_since < 0.0:
