@@ -21,6 +21,7 @@ GRASP_CONFIRMED = "/grasp/confirmed"  # the ScenePlan whose best grasp came back
 GRASP_INDEX = "/grasp/index"  # which of confirmed.robot_candidates is being tried
 GRASP_CURRENT = "/grasp/current"  # that candidate (RobotGrasp)
 GRASP_PROBABILITY = "/grasp/probability"  # the stability model's P(success) for it
+GRASP_AHEAD = "/grasp/ahead"  # the next object's plan (SeenAhead), confirmed during the carry
 
 # --------------------------------------------------------------------------- /motion
 MOTION_PICK = "/motion/pick"  # the PickPlan of the current grasp
@@ -89,6 +90,12 @@ KEYS: tuple[KeyInfo, ...] = (
     KeyInfo(GRASP_INDEX, "int", "index of the current candidate in confirmed.robot_candidates"),
     KeyInfo(GRASP_CURRENT, "RobotGrasp", "the grasp being tried, base frame"),
     KeyInfo(GRASP_PROBABILITY, "float", "the stability model's success probability for it"),
+    KeyInfo(
+        GRASP_AHEAD,
+        "SeenAhead or None",
+        "the next object's plan, confirmed while the arm carried the last one away, and the attempt"
+        " that saw it (it serves the next attempt, after a success only)",
+    ),
     KeyInfo(MOTION_PICK, "PickPlan or None", "approach / descend / lift trajectories of the current grasp"),
     KeyInfo(MOTION_IK_TRIES, "int", "pick plans tried in this attempt"),
     KeyInfo(

@@ -82,6 +82,7 @@ class PlanApproach(_NeedsSolver):
         super().__init__(name, motion)
         self.kinematics_cfg = kinematics
         self.recovery = recovery
+        self.ready_q = np.asarray(motion.home_q_rad, dtype=float)
 
     def update(self) -> Status:
         grasp: RobotGrasp | None = self.get(keys.GRASP_CURRENT)
@@ -89,7 +90,11 @@ class PlanApproach(_NeedsSolver):
             return self.fail(CAUSE_IK, "no current grasp to plan")
         self.set(keys.MOTION_IK_TRIES, self.get(keys.MOTION_IK_TRIES, 0) + 1)
         solver = self.solver if self.recovery or self.solver_direct is None else self.solver_direct
-        plan = core_motion.plan_pick(solver, self.q_now(), grasp, self.kinematics_cfg, self.motion_cfg)
+        # The IK is seeded from the ready pose wherever the arm is (the bin, after a carry that
+        # confirmed this grasp): the posture above the grasp is the one the pick was made for.
+        plan = core_motion.plan_pick(
+            solver, self.q_now(), grasp, self.kinematics_cfg, self.motion_cfg, q_seed=self.ready_q
+        )
         where = f"({grasp.x_m:.3f}, {grasp.y_m:.3f}) m, yaw {math.degrees(grasp.yaw_rad):.0f} deg"
         if not plan.ok:
             self.set(keys.MOTION_PICK, None)
@@ -183,14 +188,24 @@ class Move(_ArmMotion):
         self.replan_tolerance_rad = tree.replan_tolerance_rad
 
     def make(self) -> JointTrajectory | str | None:
-        plan = self.get(keys.MOTION_PICK)
-        stored = None if plan is None else getattr(plan, self.segment)
+        stored = stored_segment(self.get(keys.MOTION_PICK), self.segment)
         if stored is None:
             return f"no {self.segment} trajectory planned"
         q = self.q_now()
-        if float(np.max(np.abs(stored.q_rad[0] - q))) <= self.replan_tolerance_rad:
+        if starts_at(stored, q, self.replan_tolerance_rad):
             return stored
         return joint_motion.plan_joint_motion(q, stored.q_rad[-1], self.motion_cfg, tcp=self.solver)
+
+
+def stored_segment(plan: Any, segment: str) -> JointTrajectory | None:
+    """The pick plan's (/motion/pick) trajectory of ``segment``, None without a plan."""
+    return None if plan is None else getattr(plan, segment)
+
+
+def starts_at(trajectory: JointTrajectory, q: np.ndarray, tolerance_rad: float) -> bool:
+    """The trajectory starts within ``tolerance_rad`` (every joint) of ``q``: it can be followed
+    from there as planned."""
+    return float(np.max(np.abs(trajectory.q_rad[0] - q))) <= tolerance_rad
 
 
 class MoveToPose(_ArmMotion):
@@ -233,7 +248,8 @@ class RiseClear(_ArmMotion):
         r = self.solver.solve(float(p[0]), float(p[1]), z_clear, yaw, q)
         if not r.ok:
             return f"no configuration above ({p[0]:.3f}, {p[1]:.3f}) m: IK {r.reason}"
-        return joint_motion.plan_joint_motion(q, r.q_rad, self.motion_cfg, tcp=self.solver)
+        # After a fault near the object: its moves' scales.
+        return joint_motion.plan_joint_motion(q, r.q_rad, self.motion_cfg, tcp=self.solver, kind="near")
 
 
 class MoveVertical(_ArmMotion):
@@ -241,7 +257,13 @@ class MoveVertical(_ArmMotion):
 
     ``target``: "grasp" (down to the grasp height), "back_off" (up ``gripper.back_off_m``),
     "clear" (up to the approach height if below it; nothing when above), "lift" (Lift).
+    A subclass with a ``SEGMENT`` of the pick plan (:class:`Descend`, :class:`Lift`) follows
+    the plan's stored segment when the arm is within ``tree.replan_tolerance_rad`` of its
+    start (the plan made it with the approach, from where the previous segment ends): the
+    segment is planned once, and here only when the arm is elsewhere.
     """
+
+    SEGMENT: str | None = None
 
     def __init__(
         self,
@@ -250,18 +272,26 @@ class MoveVertical(_ArmMotion):
         kinematics: KinematicsConfig,
         motion: MotionConfig,
         gripper: GripperConfig,
+        tree: TreeConfig | None = None,
     ) -> None:
         super().__init__(name, motion)
         if target not in core_motion.VERTICAL_TARGETS:
             raise ValueError(f"MoveVertical '{name}': unknown target {target!r}")
+        if self.SEGMENT is not None and tree is None:
+            raise ValueError(f"{type(self).__name__} '{name}': following the stored segment needs tree")
         self.target = target
         self.kinematics_cfg = kinematics
         self.gripper_cfg = gripper
+        self.replan_tolerance_rad = 0.0 if tree is None else tree.replan_tolerance_rad
 
     def make(self) -> JointTrajectory | str | None:
+        q = self.q_now()
+        if self.SEGMENT is not None:
+            stored = stored_segment(self.get(keys.MOTION_PICK), self.SEGMENT)
+            if stored is not None and starts_at(stored, q, self.replan_tolerance_rad):
+                return stored
         # The segment starts exactly where the TCP is (x, y, yaw from the arm's reading):
         # after the approach that is above the grasp, after a back-off above the contact.
-        q = self.q_now()
         p, yaw = self.solver.fk(q)
         z_to = core_motion.vertical_goal_m(
             self.target, float(p[2]), self.kinematics_cfg, self.gripper_cfg.back_off_m
@@ -274,6 +304,23 @@ class MoveVertical(_ArmMotion):
         if not mp.ok or mp.trajectory is None:
             return f"vertical move to z {z_to:.3f} m: {mp.reason}"
         return mp.trajectory
+
+
+class Descend(MoveVertical):
+    """Down to the grasp height: the pick plan's descent, from where the approach ended."""
+
+    READS = (keys.MOTION_PICK,)
+    SEGMENT = "descend"
+
+    def __init__(
+        self,
+        name: str,
+        kinematics: KinematicsConfig,
+        motion: MotionConfig,
+        gripper: GripperConfig,
+        tree: TreeConfig,
+    ) -> None:
+        super().__init__(name, "grasp", kinematics, motion, gripper, tree)
 
 
 class Lift(MoveVertical):
@@ -289,7 +336,8 @@ class Lift(MoveVertical):
     ``setup(drop_zones=...)``: where a falling object lands safely.
     """
 
-    READS: tuple[str, ...] = (keys.GRIPPER_HELD_WIDTH, keys.GRIPPER_SENSOR_FAULT)
+    READS: tuple[str, ...] = (keys.GRIPPER_HELD_WIDTH, keys.GRIPPER_SENSOR_FAULT, keys.MOTION_PICK)
+    SEGMENT: str | None = "lift"
     WRITES: tuple[str, ...] = (
         keys.GRIPPER_CONTACT,
         keys.GRIPPER_PAD_FORCES,
@@ -299,9 +347,14 @@ class Lift(MoveVertical):
     )
 
     def __init__(
-        self, name: str, kinematics: KinematicsConfig, motion: MotionConfig, gripper: GripperConfig
+        self,
+        name: str,
+        kinematics: KinematicsConfig,
+        motion: MotionConfig,
+        gripper: GripperConfig,
+        tree: TreeConfig,
     ) -> None:
-        super().__init__(name, "lift", kinematics, motion, gripper)
+        super().__init__(name, "lift", kinematics, motion, gripper, tree)
         self.drop_zones: DropZones | None = None
 
     def setup(self, **kwargs: Any) -> None:
@@ -370,7 +423,8 @@ class Place(Lift):
     after the object was held all the way to the bin and let go there by the opening fingers.
     """
 
-    READS = Lift.READS + (keys.MOTION_RELEASES,)
+    READS = (keys.GRIPPER_HELD_WIDTH, keys.GRIPPER_SENSOR_FAULT, keys.MOTION_RELEASES)
+    SEGMENT = None  # its own motion: the carry to the bin (make)
     WRITES = Lift.WRITES + (keys.MOTION_RELEASES,)
 
     def __init__(
@@ -381,7 +435,7 @@ class Place(Lift):
         gripper: GripperConfig,
         tree: TreeConfig,
     ) -> None:
-        super().__init__(name, kinematics, motion, gripper)
+        super().__init__(name, kinematics, motion, gripper, tree)
         self.place_position_m = tree.place_position_m
         self.place_spread_m = tree.place_spread_m
         self.opening = False

@@ -70,9 +70,16 @@ PER_ATTEMPT_KEYS: dict[str, Any] = {
 
 
 class StartAttempt(CellBehaviour):
-    """Reset the per-attempt keys and note the start time (cell clock). Instant."""
+    """Reset the per-attempt keys and note the start time (cell clock). Instant.
 
+    The grasp seen ahead during the last carry (``/grasp/ahead``, behaviours/lookahead.py) is
+    kept only when the last attempt succeeded: a failed one (a slip, a fault, a recovery's
+    open) may have moved what is on the belt since.
+    """
+
+    READS = (keys.OUTCOME_RESULT,)
     WRITES = tuple(PER_ATTEMPT_KEYS) + (
+        keys.GRASP_AHEAD,
         keys.OUTCOME_STARTED,
         keys.PERCEPTION_SKIPPED,
         keys.PERCEPTION_FAULTED,
@@ -82,6 +89,8 @@ class StartAttempt(CellBehaviour):
     )
 
     def update(self) -> Status:
+        if self.get(keys.OUTCOME_RESULT) != RESULT_SUCCESS:  # before the reset: the last attempt's
+            self.set(keys.GRASP_AHEAD, None)
         for key, value in PER_ATTEMPT_KEYS.items():
             self.set(key, value)
         # Session-long keys: created once, kept across attempts.

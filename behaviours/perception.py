@@ -101,6 +101,17 @@ class Perceive(CellBehaviour):
         )
 
 
+def grasp_observation(scene: ScenePlan | None) -> consistency.GraspObservation | None:
+    """A frame's best grasp for the consistency counter (the scene is its payload); None when
+    the frame has no planned, reachable best grasp."""
+    if scene is None or scene.plan is None or scene.plan.best is None or scene.robot is None:
+        return None
+    best = scene.plan.best
+    return consistency.GraspObservation(
+        center_px=(best.center_px[0], best.center_px[1]), angle_rad=best.angle_px_rad, payload=scene
+    )
+
+
 class ConsistencyCheck(CellMixin, py_trees.decorators.Decorator):
     """RUNNING until the same best grasp has come back ``consistency.required_count`` times.
 
@@ -129,12 +140,8 @@ class ConsistencyCheck(CellMixin, py_trees.decorators.Decorator):
     def update(self) -> Status:
         observation = None
         if self.decorated.status == Status.SUCCESS:
-            scene: ScenePlan = self.get(keys.PERCEPTION_SCENE)
-            assert scene.plan is not None and scene.plan.best is not None, "Perceive succeeded"
-            best = scene.plan.best
-            observation = consistency.GraspObservation(
-                center_px=(best.center_px[0], best.center_px[1]), angle_rad=best.angle_px_rad, payload=scene
-            )
+            observation = grasp_observation(self.get(keys.PERCEPTION_SCENE))
+            assert observation is not None, "Perceive succeeded: the scene has a best grasp"
         self.state = consistency.update(self.state, observation, self.consistency_cfg)
         text = consistency.describe(self.state, self.consistency_cfg)
         if self.state.winner is not None and self.state.winner_latest is not None:

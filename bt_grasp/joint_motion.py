@@ -59,24 +59,27 @@ class JointLimits:
         q_lower_rad: np.ndarray | None = None,
         q_upper_rad: np.ndarray | None = None,
         arm_model: str = "panda",
+        kind: str = "free",
     ) -> JointLimits:
         """The published limits of ``arm_model`` (robot_model.ARM_LIMITS) times the config's
-        scales; the position limits from the model (the default: no position check, when the
-        caller has no model at hand)."""
+        scales for a motion ``kind`` ("free" | "near": MotionConfig.scales); the position limits
+        from the model (the default: no position check, when the caller has no model at hand)."""
         inf = np.full(7, np.inf)
         arm = ARM_LIMITS[arm_model]
+        v, a, j = cfg.scales(kind)
         return cls(
             q_lower_rad=-inf if q_lower_rad is None else np.asarray(q_lower_rad, float),
             q_upper_rad=inf if q_upper_rad is None else np.asarray(q_upper_rad, float),
-            velocity_rad_s=arm.velocity_rad_s * cfg.velocity_scale,
-            acceleration_rad_s2=arm.acceleration_rad_s2 * cfg.acceleration_scale,
-            jerk_rad_s3=arm.jerk_rad_s3 * cfg.jerk_scale,
+            velocity_rad_s=arm.velocity_rad_s * v,
+            acceleration_rad_s2=arm.acceleration_rad_s2 * a,
+            jerk_rad_s3=arm.jerk_rad_s3 * j,
         )
 
     @classmethod
-    def of_solver(cls, cfg: MotionConfig, solver: Any) -> JointLimits:
+    def of_solver(cls, cfg: MotionConfig, solver: Any, kind: str = "free") -> JointLimits:
         """The limits of the arm the IK solver's model is (its position limits, its dynamics)."""
-        return cls.panda(cfg, solver.q_lower_rad, solver.q_upper_rad, getattr(solver.arm, "name", "panda"))
+        arm_model = getattr(solver.arm, "name", "panda")
+        return cls.panda(cfg, solver.q_lower_rad, solver.q_upper_rad, arm_model, kind)
 
 
 def limit_violations(traj: JointTrajectory, limits: JointLimits) -> list[str]:
@@ -178,14 +181,16 @@ def plan_joint_motion(
     dt_s: float | None = None,
     limits: JointLimits | None = None,
     tcp: Any = None,
+    kind: str = "free",
 ) -> JointTrajectory:
     """Time-optimal jerk-limited joint motion from rest at q_start to rest at q_goal.
 
     q_start is usually measured: within ``cfg.measured_limit_tolerance_rad`` beyond a limit
     it is planned from the limit (the first sample is then that close to the measurement).
-    With ``tcp`` (the IK solver) the TCP stays under ``cfg.tool_speed_max_m_s``.
+    With ``tcp`` (the IK solver) the TCP stays under ``cfg.tool_speed_max_m_s``. ``kind``
+    picks the scales when ``limits`` is not given (MotionConfig.scales).
     """
-    lim = JointLimits.panda(cfg) if limits is None else limits
+    lim = JointLimits.panda(cfg, kind=kind) if limits is None else limits
     out = _plan_joint_motion(q_start, q_goal, cfg, dt_s, lim)
     if tcp is None:
         return out

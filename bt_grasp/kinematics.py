@@ -199,6 +199,13 @@ class IKSolver:
         pin.forwardKinematics(self._model, self._data, q)
         return pin.SE3(pin.updateFramePlacement(self._model, self._data, self._frame_id))
 
+    def chain_points_m(self, q: np.ndarray) -> np.ndarray:
+        """The arm's joint origins, base to wrist, then the TCP (base frame, (8, 3) for the
+        Panda): the polyline the arm's links follow at configuration q."""
+        T = self.fk_pose(q)  # forward kinematics of every joint, then the TCP frame
+        joints = [self._data.oMi[j].translation for j in range(1, self._model.njoints)]
+        return np.vstack([*joints, T.translation])
+
     def fk(self, q: np.ndarray) -> tuple[np.ndarray, float]:
         """TCP position (3,) and yaw at configuration q."""
         T = self.fk_pose(q)

@@ -163,7 +163,8 @@ def plan_vertical(
         if not math.isfinite(v):
             raise PlanningError(f"plan_vertical: {name} must be finite, got {v!r}")
     kin = solver.cfg
-    lim = JointLimits.of_solver(cfg, solver)
+    # A straight vertical segment is always near the object: the descent, the lift, a back-off.
+    lim = JointLimits.of_solver(cfg, solver, kind="near")
     # q_start may be measured (a lift from where the arm stands): onto the limits, as in
     # plan_joint_motion.
     q_start = measured_into_limits(q_start, lim, cfg.measured_limit_tolerance_rad)
@@ -347,21 +348,26 @@ def plan_pick(
     kin: KinematicsConfig,
     mot: MotionConfig,
     dt_s: float | None = None,
+    q_seed: np.ndarray | None = None,
 ) -> PickPlan:
     """Plan the three motions of a top-down pick of ``grasp`` (a RobotGrasp: x_m, y_m, yaw_rad).
 
     Both yaws of the parallel gripper are candidates: the nearer one first (the IK's choice),
     the other when the first one's descent or lift cannot be planned. For each yaw two
     postures above the grasp are planned, the IK's and the same pose turned towards
-    ``kin.posture_*`` (:meth:`IKSolver.toward_posture`), and the faster pick is taken.
+    ``kin.posture_*`` (:meth:`IKSolver.toward_posture`), and the faster pick is taken. The IK
+    starts from ``q_seed`` (default: ``q_current``, where the approach starts): seeded from the
+    ready pose, a pick from the bin takes the posture a pick from the ready pose takes, not the
+    one nearest the bin's (whose descent, lift and carry can be twice as long).
     """
     q_current = check_q(q_current, "q_current")
+    q_ik = q_current if q_seed is None else check_q(q_seed, "q_seed")
     x, y, yaw = float(grasp.x_m), float(grasp.y_m), float(grasp.yaw_rad)
     z_above, z_grasp, z_lift = pick_heights_m(kin)
     # Fast refusal: the grasp pose itself out of reach (the far end of the belt).
     if not solver.geometry.may_reach(top_down_pose(x, y, z_grasp, yaw)):
         return PickPlan(False, "IK out_of_reach at the grasp", None, None, None, None, yaw, "out_of_reach")
-    first = solver.solve(x, y, z_above, yaw, q_current)
+    first = solver.solve(x, y, z_above, yaw, q_ik)
     if not first.ok:
         return PickPlan(
             False, f"IK {first.reason} above the grasp", None, None, None, None, yaw, first.reason
@@ -372,7 +378,7 @@ def plan_pick(
         if yaw_try == first.yaw_used_rad:
             above = first
         else:
-            above = solver.solve(x, y, z_above, yaw_try, q_current, try_equivalent_yaw=False)
+            above = solver.solve(x, y, z_above, yaw_try, q_ik, try_equivalent_yaw=False)
             if not above.ok:
                 failures.append((f"IK {above.reason} above the grasp", above.reason))
                 continue
@@ -423,5 +429,7 @@ def plan_place(
     r = solver.solve(float(p[0]), float(p[1]), float(p[2]), float(yaw_rad), q_current)
     if not r.ok:
         return _fail(f"IK {r.reason} at the place position", r.reason)
-    traj = plan_joint_motion(q_current, r.q_rad, mot, dt_s, JointLimits.of_solver(mot, solver), tcp=solver)
+    # The object is in the fingers: the carry's scales.
+    limits = JointLimits.of_solver(mot, solver, kind="carry")
+    traj = plan_joint_motion(q_current, r.q_rad, mot, dt_s, limits, tcp=solver)
     return MotionPlan(ok=True, reason="", trajectory=traj, q_end=r.q_rad.copy())

@@ -39,7 +39,7 @@ def at_grasp(solvers):
 
 
 def lift(cell, solvers):
-    b = Lift("Lift", CFG.kinematics, CFG.motion, CFG.gripper)
+    b = Lift("Lift", CFG.kinematics, CFG.motion, CFG.gripper, CFG.tree)
     b.setup(cell=cell, drop_zones=ZONES, **solvers)
     return b
 

@@ -8,11 +8,13 @@ import pytest
 from py_trees.common import Status
 
 from bt_grasp.behaviours import keys
-from bt_grasp.behaviours.motion import Move, MoveToPose, MoveVertical
+from bt_grasp.behaviours.motion import Descend, Lift, Move, MoveToPose, MoveVertical, PlanApproach
 from bt_grasp.behaviours.testing import tick, tick_until_done
 from bt_grasp.config import CellConfig
+from bt_grasp.datatypes import RobotGrasp
 from bt_grasp.drivers.testing import ManualClock, MockArm, mock_cell
 from bt_grasp.motion import PickPlan, plan_joint_motion
+from bt_grasp.trees.services import planning_services
 
 CFG = CellConfig()
 BB = py_trees.blackboard.Blackboard
@@ -51,12 +53,13 @@ def test_move_follows_the_stored_approach_and_succeeds_at_its_end(solvers):
 
 
 def test_a_stored_segment_is_replanned_when_the_arm_is_not_at_its_start(solvers):
-    arm, cell = arm_and_cell(q=HOME + 0.01)
+    off = 2 * CFG.tree.replan_tolerance_rad  # beyond the tolerance
+    arm, cell = arm_and_cell(q=HOME + off)
     stored(HOME, ELSEWHERE)
     b = Move("Approach", "approach", CFG.motion, CFG.tree)
     b.setup(cell=cell, **solvers)
     tick(b)
-    np.testing.assert_allclose(arm.trajectories[0].q_rad[0], HOME + 0.01, atol=Q_ATOL_RAD)
+    np.testing.assert_allclose(arm.trajectories[0].q_rad[0], HOME + off, atol=Q_ATOL_RAD)
     np.testing.assert_allclose(arm.trajectories[0].q_rad[-1], ELSEWHERE, atol=Q_ATOL_RAD)
 
 
@@ -131,3 +134,39 @@ def test_unknown_segments_and_targets_are_refused():
         Move("m", "sideways", CFG.motion, CFG.tree)
     with pytest.raises(ValueError, match="unknown target"):
         MoveVertical("m", "sideways", CFG.kinematics, CFG.motion, CFG.gripper)
+
+
+def test_the_descent_follows_the_plan_made_with_the_approach_and_plans_only_elsewhere(solvers):
+    # PlanApproach plans approach, descent and lift together; the descent is not planned again
+    # where the approach ended (the plan's descent starts there), only from elsewhere.
+    arm, cell = arm_and_cell()
+    BB.storage[keys.GRASP_CURRENT] = RobotGrasp(x_m=0.45, y_m=0.45, yaw_rad=0.3, oz_rad=0.3, width_m=0.05)
+    plan_node = PlanApproach("Plan approach", CFG.kinematics, CFG.motion)
+    plan_node.setup(cell=cell, **solvers)
+    assert tick(plan_node) == Status.SUCCESS
+    plan = BB.storage[keys.MOTION_PICK]
+    approach = Move("Approach", "approach", CFG.motion, CFG.tree)
+    approach.setup(cell=cell, **solvers)
+    assert tick_until_done(approach, cell.clock, max_ticks=20000)[0] == Status.SUCCESS
+    down = Descend("Descend", CFG.kinematics, CFG.motion, CFG.gripper, CFG.tree)
+    down.setup(cell=cell, **solvers)
+    assert tick(down) == Status.RUNNING
+    assert arm.trajectories[-1] is plan.descend
+    assert tick_until_done(down, cell.clock, max_ticks=20000)[0] == Status.SUCCESS
+    lift = Lift("Lift", CFG.kinematics, CFG.motion, CFG.gripper, CFG.tree)
+    lift.setup(cell=cell, drop_zones=planning_services(CFG)["drop_zones"], **solvers)
+    tick(lift)
+    assert arm.trajectories[-1] is plan.lift
+    lift.stop(Status.INVALID)
+    # From a configuration off the plan's start (the wrist turned: still a top-down TCP) the
+    # descent is planned from the arm's reading.
+    q_off = plan.approach.q_rad[-1] + np.array([0, 0, 0, 0, 0, 0, 2 * CFG.tree.replan_tolerance_rad])
+    arm, cell = arm_and_cell(q=q_off)
+    down.setup(cell=cell, **solvers)
+    assert tick(down) == Status.RUNNING, down.feedback_message
+    np.testing.assert_allclose(arm.trajectories[-1].q_rad[0], q_off, atol=Q_ATOL_RAD)
+
+
+def test_a_stored_vertical_segment_needs_the_tree_config():
+    with pytest.raises(ValueError, match="needs tree"):
+        Descend("Descend", CFG.kinematics, CFG.motion, CFG.gripper, None)  # type: ignore[arg-type]

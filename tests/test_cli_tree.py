@@ -115,15 +115,15 @@ def test_depth_folds_subtrees_into_one_node(tmp_path, capsys):
         "{-} Pick and place",
         "    --> Start attempt",
         "    [o] Attempt",
-        "        [-] Guarded pick [+81]",
+        "        [-] Guarded pick [+86]",
         "        {-} Arm fault recovery [+22]",
         "    --> Record outcome",
     ]
-    assert 81 + 22 + 6 == len(NAMES)
+    assert 86 + 22 + 6 == len(NAMES)
     out = tmp_path / "top.svg"
     assert main(["tree", "--format", "svg", "--depth", "2", "--out", str(out)]) == 0
     texts = [t for t, _ in _svg_texts(out)]
-    assert "[+81 nodes]" in texts and "Safe?" not in texts
+    assert "[+86 nodes]" in texts and "Safe?" not in texts
     assert main(["tree", "--depth", "-1"]) == 2
 
 

@@ -77,3 +77,30 @@ def test_a_simulated_pick_s_phases_add_up_to_its_cycle(solvers):
     assert doc["picks_per_hour"] == pytest.approx(3600 / s.cycle_s[0], abs=0.05)
     assert set(doc["phase_s_median"]) == set(phases)
     assert not math.isnan(doc["cycle_s_p95"])
+
+
+def test_after_a_success_the_next_pick_goes_from_the_bin_to_the_approach(solvers):
+    # The carry confirmed the next grasp: the second attempt has no ready pose and no perception
+    # of its own, and still succeeds; with tree.look_ahead off every attempt has both.
+    from bt_grasp.drivers.sim.cell import SimCell
+    from bt_grasp.trees.runner import run_session
+
+    def phases_of(cfg):
+        sim = SimCell(cfg, seed=0)
+        sim.connect()
+        try:
+            spawn = [("wood_block", 3), ("sponge", 4)]
+            s = run_session(sim.as_cell(), cfg, picks=2, seed=0, spawn=spawn, solvers=solvers)
+        finally:
+            sim.disconnect()
+        assert s.succeeded == 2 and not s.false_successes
+        return s.phase_s
+
+    # (The session starts at the ready pose: the first attempt only perceives.)
+    first, second = phases_of(CellConfig())
+    ready = "Ready pose unless a grasp was seen ahead"
+    assert first["Acquire grasp"] > 0.1
+    assert second.get(ready, 0.0) < 0.05 and second.get("Acquire grasp", 0.0) < 0.05
+    _, second_without = phases_of(CellConfig().with_section("tree", look_ahead=False))
+    assert second_without["Ready pose (<= 15 s)"] > 0.5 and second_without["Acquire grasp"] > 0.1
+    assert sum(second.values()) < sum(second_without.values()) - 0.5

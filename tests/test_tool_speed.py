@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from bt_grasp.config import CellConfig, MotionConfig
+from bt_grasp.config.robot import ALL_SCALE_NAMES
 from bt_grasp.datatypes import RobotGrasp
 from bt_grasp.errors import ConfigError
 from bt_grasp.joint_motion import JointLimits, limit_violations, plan_joint_motion
@@ -20,7 +21,8 @@ from bt_grasp.robot_model import load_panda_arm
 
 CFG = CellConfig()
 KIN = CFG.kinematics
-FULL = MotionConfig(velocity_scale=1.0, acceleration_scale=1.0, jerk_scale=1.0)
+# Every kind of motion (free, near the object, the carry) at the published limits.
+FULL = MotionConfig(**{name: 1.0 for name in ALL_SCALE_NAMES})
 Q_READY = np.asarray(CFG.motion.home_q_rad)
 # Grasps over the belt's reachable part (x from the near end to the reach limit, both edges).
 BELT = [(x, y) for x in (-0.15, 0.1, 0.35, 0.5) for y in (0.37, 0.53)]

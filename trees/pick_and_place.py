@@ -10,11 +10,13 @@ Shape (recoveries are the later children of Selectors, in the order they are tri
           Pick or skip                      Selector (memory)
             Re-perceive if lost             RetryOnLostObject (cause "slip" only)
               Pick object                   Sequence (memory): the normal path
-                Ready pose, Open gripper    the fingers open once the arm has stopped
+                Ready pose unless ...       a grasp seen ahead (the last carry confirmed it):
+                                            straight on from the bin; else Ready pose, Open
+                                            gripper (the fingers open once the arm has stopped)
                 Nothing lost?               (after a slip) every object seen before is seen, or "dropped"
                 Acquire grasp               Selector (memory)
-                  Best grasp                Confirm grasp (15 hits; again up to 3 times) ->
-                                            Stability gate -> Plan approach
+                  Best grasp                the grasp seen ahead, or Confirm grasp (15 hits; again
+                                            up to 3 times) -> Stability gate -> Plan approach
                                             (yaw and yaw + pi from the current configuration)
                   Other IK seeds            (IK failed) -> Plan approach with random restarts
                   Next-best grasp           Retry over the candidates -> gate -> plan
@@ -26,7 +28,10 @@ Shape (recoveries are the later children of Selectors, in the order they are tri
                   Close and check           close, tactile check, "Will it hold?" (the tactile model)
                   Re-close                  Retry: open, back off, re-descend, close, check
                   Give up on the gripper    open, fail with what the last check saw
-                Lift (contact re-checked), Place (contact watched, open at the bin)
+                Lift (contact re-checked)   the descent and the lift as planned with the approach
+                Place, looking ahead        Parallel: Place (contact watched, open at the bin);
+                                            Look ahead (once the arm has left the camera's view of
+                                            the belt, confirm the next grasp: behaviours/lookahead.py)
                 Mark success
             Skip object                     safe?, open, retreat, say why (the last failure's cause);
                                             the object stays for another try after a transient one
@@ -62,7 +67,17 @@ from bt_grasp.behaviours.gripper import (
     TactileCheck,
     TactileStability,
 )
-from bt_grasp.behaviours.motion import Lift, Move, MoveToPose, MoveVertical, Place, PlanApproach, RiseClear
+from bt_grasp.behaviours.lookahead import LookAhead, SeenAheadOr
+from bt_grasp.behaviours.motion import (
+    Descend,
+    Lift,
+    Move,
+    MoveToPose,
+    MoveVertical,
+    Place,
+    PlanApproach,
+    RiseClear,
+)
 from bt_grasp.behaviours.outcome import (
     CauseIs,
     CheckNothingLost,
@@ -148,16 +163,12 @@ def acquire_grasp(cfg: CellConfig) -> Selector:
     """A confirmed, stable, reachable grasp, with the IK and gate recoveries in order."""
     n = cfg.tree.max_perception_attempts
     confirm = _confirm("Confirm grasp", cfg)
-    best = Sequence(
-        "Best grasp",
-        memory=True,
-        children=[
-            py_trees.decorators.Retry(f"Perceive again (<= {n})", confirm, num_failures=n)
-            if n > 1
-            else confirm,
-            *_gate_and_plan(cfg, recovery=False),
-        ],
+    confirmed: py_trees.behaviour.Behaviour = (
+        py_trees.decorators.Retry(f"Perceive again (<= {n})", confirm, num_failures=n) if n > 1 else confirm
     )
+    if cfg.tree.look_ahead:
+        confirmed = SeenAheadOr("Seen ahead, or confirm", confirmed, take=True)
+    best = Sequence("Best grasp", memory=True, children=[confirmed, *_gate_and_plan(cfg, recovery=False)])
     # Both yaws (yaw, yaw + pi) are in every plan; this adds the other IK seeds.
     other_yaw = Sequence(
         "Other IK seeds",
@@ -241,6 +252,33 @@ def grip(cfg: CellConfig) -> Selector:
     return Selector("Grip", memory=True, children=children)
 
 
+def _to_the_ready_pose(cfg: CellConfig) -> list[py_trees.behaviour.Behaviour]:
+    """The ready pose, then the fingers fully open; skipped (the arm goes from the bin straight
+    to the approach) when the last carry confirmed the next grasp (``tree.look_ahead``)."""
+    steps: list[py_trees.behaviour.Behaviour] = [_ready_pose("Ready pose", cfg), _open("Open gripper", cfg)]
+    if not cfg.tree.look_ahead:
+        return steps
+    return [
+        SeenAheadOr(
+            "Ready pose unless a grasp was seen ahead",
+            Sequence("Ready pose and open", memory=True, children=steps),
+        )
+    ]
+
+
+def _place(cfg: CellConfig) -> py_trees.behaviour.Behaviour:
+    """The carry to the bin and the release; with ``tree.look_ahead`` the camera meanwhile
+    confirms the next grasp (the Parallel succeeds with the place and stops the look)."""
+    place = _timed(Place("Place", cfg.kinematics, cfg.motion, cfg.gripper, cfg.tree), cfg)
+    if not cfg.tree.look_ahead:
+        return place
+    return Parallel(
+        "Place, looking ahead",
+        policy=ParallelPolicy.SuccessOnSelected(children=[place], synchronise=True),
+        children=[place, LookAhead("Look ahead", cfg.tree, cfg.consistency)],
+    )
+
+
 def pick_object(cfg: CellConfig) -> Sequence:
     return Sequence(
         "Pick object",
@@ -250,8 +288,7 @@ def pick_object(cfg: CellConfig) -> Sequence:
             # still be wedged between the fingers, and fingers that open while the arm moves
             # throw it with the arm's speed (the fault matrix's slip row lost objects off the
             # belt that way); at rest it falls where the camera sees it.
-            _ready_pose("Ready pose", cfg),
-            _open("Open gripper", cfg),
+            *_to_the_ready_pose(cfg),
             # Picking again (after a slip): every object seen before must still be on the belt.
             CheckNothingLost("Nothing lost?", cfg.tree, cfg.consistency),
             acquire_grasp(cfg),
@@ -260,10 +297,10 @@ def pick_object(cfg: CellConfig) -> Sequence:
                 _timed(Move("Approach", "approach", cfg.motion, cfg.tree), cfg),
                 _open("Pre-shape gripper", cfg, preshape=True),
             ),
-            _vertical("Descend", cfg, "grasp"),
+            _timed(Descend("Descend", cfg.kinematics, cfg.motion, cfg.gripper, cfg.tree), cfg),
             grip(cfg),
-            _timed(Lift("Lift", cfg.kinematics, cfg.motion, cfg.gripper), cfg),
-            _timed(Place("Place", cfg.kinematics, cfg.motion, cfg.gripper, cfg.tree), cfg),
+            _timed(Lift("Lift", cfg.kinematics, cfg.motion, cfg.gripper, cfg.tree), cfg),
+            _place(cfg),
             MarkSuccess("Mark success"),
         ],
     )

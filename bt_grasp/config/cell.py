@@ -113,7 +113,10 @@ class SimConfig:
     # Arm joint position servos (the Panda's torque limits from the URDF bound them).
     arm_kp_nm_rad: tuple[float, ...] = (4500.0, 4500.0, 3500.0, 3500.0, 2000.0, 2000.0, 2000.0)
     arm_kv_nms_rad: tuple[float, ...] = (450.0, 450.0, 350.0, 350.0, 200.0, 200.0, 200.0)
-    arm_settle_tolerance_rad: float = 3e-4  # ~0.3 mm at the TCP
+    # A motion has arrived once the arm is this close to its end (per joint) at or after the
+    # trajectory's end: the real drivers' real.goal_tolerance_rad, so that a simulated motion
+    # takes the time a real one would (the servos still pull the arm onto the end after that).
+    arm_settle_tolerance_rad: float = 0.01
     arm_settle_timeout_s: float = 1.0
     arm_start_tolerance_rad: float = 0.05  # a trajectory must start this close to the arm
     # Gripper: the fingers' set point moves at finger_speed_m_s; a force-limited servo.
@@ -280,10 +283,24 @@ class TreeConfig:
     max_lost_object_retries: int = 1
     # arm.recover() calls before the fault recovery gives up.
     max_recover_attempts: int = 3
-    # A stored joint trajectory is re-planned from the arm's reading when they differ by more.
-    replan_tolerance_rad: float = 5e-4
+    # A stored trajectory (the pick plan's approach, descent, lift) is followed when the arm is
+    # within this of its start (per joint), else re-planned from the arm's reading. As wide as
+    # the arrival (sim.arm_settle_tolerance_rad, real.goal_tolerance_rad): a motion that has
+    # arrived starts the next segment planned from its end.
+    replan_tolerance_rad: float = 0.01
     # The arm counts as at a pose (the ready pose) within this, per joint.
     at_pose_tolerance_rad: float = 0.01
+    # Look at the belt during the carry (bt_grasp/occlusion.py) and go from the bin straight to
+    # the next approach when that confirmed a grasp; false: every attempt perceives from the
+    # ready pose.
+    look_ahead: bool = True
+    # The arm leaves the belt's view once its links' polyline keeps this far from the belt's
+    # rectangle (horizontally): the link housings (up to about 0.07 m round the joint axes) and
+    # the arm's travel while a frame is grabbed (at most 1.7 m/s over a 30 fps frame: 0.06 m)...
+    view_clear_link_margin_m: float = 0.14
+    # ... and the hand (the wrist to the TCP) this far: the Franka Hand reaches about 0.1 m
+    # either side of the TCP, its fingers and a held object as far, plus that travel.
+    view_clear_hand_margin_m: float = 0.18
     # Simulated cell: how long (cell time) a released object may take to fall into the bin
     # before the ground truth judges a success false.
     judge_settle_s: float = 1.5
@@ -310,6 +327,8 @@ class TreeConfig:
         require_in(self.max_recover_attempts, "max_recover_attempts", 1, 100)
         require_in(self.replan_tolerance_rad, "replan_tolerance_rad", 0, 0.5, low_open=True)
         require_in(self.at_pose_tolerance_rad, "at_pose_tolerance_rad", 0, 0.5, low_open=True)
+        require_in(self.view_clear_link_margin_m, "view_clear_link_margin_m", 0, CELL_EXTENT_M)
+        require_in(self.view_clear_hand_margin_m, "view_clear_hand_margin_m", 0, CELL_EXTENT_M)
         require_in(self.judge_settle_s, "judge_settle_s", 0, 60.0)
         require_in(self.judge_rest_max_s, "judge_rest_max_s", 0, 60.0)
 

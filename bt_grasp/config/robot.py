@@ -113,13 +113,41 @@ class KinematicsConfig:
 
 
 # --------------------------------------------------------------------------- motion
+SCALE_NAMES = ("velocity_scale", "acceleration_scale", "jerk_scale")
+MOTION_KINDS = ("free", "near", "carry")  # MotionConfig.scales
+ALL_SCALE_NAMES = SCALE_NAMES + tuple(f"{k}_{n}" for k in MOTION_KINDS[1:] for n in SCALE_NAMES)
+
+
 @dataclass(frozen=True)
 class MotionConfig:
-    """Ruckig jerk-limited joint trajectories with the Panda's published limits, scaled."""
+    """Ruckig jerk-limited joint trajectories with the Panda's published limits, scaled.
 
-    velocity_scale: float = 0.3
-    acceleration_scale: float = 0.3
-    jerk_scale: float = 0.3
+    Three kinds of motion get their own scales: the free moves of the empty gripper through
+    the space above the belt (the ready pose, the approach, a joint-space rise) take
+    ``velocity_scale`` & co.; the straight moves near the object (the descent, the lift, a
+    back-off and re-descent, a lift clear) the ``near_`` ones, since there the fingers are a few
+    mm from the object and a lifted object is just leaving the belt; the carry to the bin with
+    the object in the fingers the ``carry_`` ones.
+    """
+
+    # 0.7, not 1.0: the Panda's controller refuses a command at its published limits (a
+    # joint's measured motion overshoots the commanded one), so the planner keeps a margin.
+    # Measured over the belt (python -m bt_grasp.bench cycle): a free move at 0.7 takes about
+    # half its time at 0.3. Near the object 0.3: at 0.5 the lift's acceleration pulls a grasp
+    # near the edge of its friction cone out of the pads (tests/test_sim_grasp.py's can). The
+    # carry 0.3: faster, a soft object is squeezed further into the pads on the way (at 0.5 the
+    # soft ball reaches the bin with the fingers at 47.1 mm, 8.4 mm narrower than where they
+    # held it; at 0.7 the tennis ball 5.1 mm), which the release takes for an object pushed
+    # out of the fingers.
+    velocity_scale: float = 0.7
+    acceleration_scale: float = 0.7
+    jerk_scale: float = 0.7
+    near_velocity_scale: float = 0.3
+    near_acceleration_scale: float = 0.3
+    near_jerk_scale: float = 0.3
+    carry_velocity_scale: float = 0.3
+    carry_acceleration_scale: float = 0.3
+    carry_jerk_scale: float = 0.3
     # The TCP's speed cap (m/s): Franka's published Cartesian translation limit of the Panda's
     # end effector is 1.7 m/s (Franka Emika, Robot and Interface Specifications); a cell shared
     # with people (ISO/TS 15066 speed and separation) sets 0.25.
@@ -141,9 +169,17 @@ class MotionConfig:
     measured_limit_tolerance_rad: float = 0.005
     home_q_rad: tuple[float, ...] = (0.0, -math.pi / 4, 0.0, -3 * math.pi / 4, 0.0, math.pi / 2, math.pi / 4)
 
+    def scales(self, kind: str) -> tuple[float, float, float]:
+        """(velocity, acceleration, jerk) scales of a motion ``kind``: "free", "near" or "carry"."""
+        if kind not in MOTION_KINDS:
+            raise ValueError(f"motion kind must be one of {', '.join(MOTION_KINDS)}, got {kind!r}")
+        prefix = "" if kind == "free" else f"{kind}_"
+        v, a, j = (getattr(self, prefix + n) for n in SCALE_NAMES)
+        return v, a, j
+
     def __post_init__(self) -> None:
         require_finite(self)
-        for name in ("velocity_scale", "acceleration_scale", "jerk_scale"):
+        for name in ALL_SCALE_NAMES:
             v = getattr(self, name)
             require(0.0 < v <= 1.0, name, "must be in (0, 1]")
         # Above 1.7 m/s the Panda's own controller stops the arm (a cartesian reflex); 1 mm/s

@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from bt_grasp.config import CellConfig
+from bt_grasp.config.robot import ALL_SCALE_NAMES
 from bt_grasp.drivers.protocols import MotionStatus
 from bt_grasp.drivers.real.bringup_checks import LIBRARIES, Check, Status, host_checks, verdict
 from bt_grasp.drivers.real.bringup_sensors import (
@@ -218,12 +219,7 @@ def bringup_config(cfg: CellConfig, opts: BringupOptions) -> CellConfig:
     """The run's config with the motion slowed to ``speed_scale``: the arm driver then plans,
     and franky executes, the bring-up's motion that slowly."""
     m, s = cfg.motion, opts.speed_scale
-    return cfg.with_section(
-        "motion",
-        velocity_scale=min(m.velocity_scale, s),
-        acceleration_scale=min(m.acceleration_scale, s),
-        jerk_scale=min(m.jerk_scale, s),
-    )
+    return cfg.with_section("motion", **{n: min(getattr(m, n), s) for n in ALL_SCALE_NAMES})
 
 
 def run_bringup(

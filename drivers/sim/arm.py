@@ -15,7 +15,8 @@ ARM_STILL_RAD_S = 0.02
 
 class SimArm:
     """The Panda's 7 joints behind position servos with gravity compensation, with velocity
-    feed-forward; ``poll()`` is RUNNING until the trajectory's end and the arm has settled.
+    feed-forward; ``poll()`` is RUNNING until the trajectory's end and the arm within
+    ``sim.arm_settle_tolerance_rad`` of it.
 
     The injected faults: ``arm_reflex`` (drawn per start: the arm faults somewhere in the
     motion) and ``slip`` (drawn by the gripper's close: the object slips out during the next
@@ -94,8 +95,9 @@ class SimArm:
             if t >= self._traj.duration_s:
                 settle = w.cfg.sim
                 err = float(np.max(np.abs(w.arm_q() - self._traj.q_rad[-1])))
-                still = float(np.max(np.abs(w.arm_dq()))) < ARM_STILL_RAD_S
-                if err <= settle.arm_settle_tolerance_rad and still:
+                # Arrived as the real drivers judge it: close enough at the trajectory's end
+                # (not yet still: the servos hold the end and pull the arm onto it).
+                if err <= settle.arm_settle_tolerance_rad:
                     self._status = MotionStatus.SUCCEEDED
                     self._hold = self._traj.q_rad[-1].copy()
                     self._traj = None
