@@ -27,6 +27,8 @@ SUMMARY_KEYS = {
     "cycle_s_p95",
     "picks_per_hour",
     "phase_s_median",
+    "compute_charge",
+    "compute_s",
     "false_successes",
     "lost",
     "unreported_losses",
@@ -84,12 +86,14 @@ def test_a_gripper_that_never_closes_is_never_a_success(tmp_path, capsys):
     summary = json.loads(s.read_text())
     # The first give-up leaves the object for a second attempt (two per object); the second
     # skips it. Each failure says what the fingers did, and that the fault was injected.
-    timing = ("cycle_s_median", "cycle_s_p95", "phase_s_median", "failed")
+    timing = ("cycle_s_median", "cycle_s_p95", "phase_s_median", "compute_s", "failed")
     assert summary["picks_per_hour"] == 0.0  # two attempts, no success
+    assert summary["compute_s"] > 0.0  # the realistic profile, run's default, charges it
     assert {k: v for k, v in summary.items() if k not in (*timing, "picks_per_hour")} == {
         "picks": 2,
         "succeeded": 0,
         "failures": {"gripper": 2},
+        "compute_charge": "measured",
         "false_successes": 0,
         "lost": 0,
         "unreported_losses": 0,

@@ -283,6 +283,7 @@ def test_the_runner_counts_each_outcome(solvers):
     assert summary.picks == 2 and summary.succeeded == 1
     assert summary.failures == {"gripper": 1}
     assert summary.false_successes is None and summary.lost is None  # no ground truth on mocks
+    assert summary.compute_s is None  # no simulator: the cell's clock runs by itself
     out = summary.to_json()
     assert set(out) == {
         "picks",
@@ -292,6 +293,8 @@ def test_the_runner_counts_each_outcome(solvers):
         "cycle_s_p95",
         "picks_per_hour",
         "phase_s_median",
+        "compute_charge",
+        "compute_s",
         "false_successes",
         "lost",
         "unreported_losses",

@@ -2,7 +2,9 @@
 
 One attempt is one run of the root (``create_root``) from StartAttempt to RecordOutcome. The
 runner ticks it every ``tree.tick_period_s`` of the cell's clock (``clock.sleep`` steps the
-physics in the simulation), so every timeout is in cell time. On the simulated cell the
+physics in the simulation), so every timeout is in cell time; on the simulated cell with
+``[sim] compute_charge = "measured"`` each tick also costs the software's compute
+(bt_grasp.trees.pacing). On the simulated cell the
 ground truth is the judge (drivers/sim/truth.py, never read by the tree): an attempt the tree
 called a success whose object did not reach the bin is a *false success*, and an object lost
 (off the belt, not in the bin) in an attempt that did not report it lost ("dropped") is an
@@ -23,7 +25,6 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import IO, Any
 
-import numpy as np
 import py_trees
 from py_trees.common import Status
 
@@ -32,90 +33,20 @@ from bt_grasp.behaviours import keys
 from bt_grasp.behaviours.outcome import read_outcome
 from bt_grasp.cell_errors import believed_calibration, believed_config
 from bt_grasp.config import CellConfig
+from bt_grasp.config.profile import COMPUTE_OFF
 from bt_grasp.drivers.protocols import Cell
 from bt_grasp.drivers.sim.truth import lost_since, object_fates
 from bt_grasp.records import AttemptRecord
-from bt_grasp.trees.phases import PhaseClock, phase_medians
+from bt_grasp.trees.pacing import CHARGE_WALL, TickPacer, pacer_for
+from bt_grasp.trees.phases import PhaseClock
 from bt_grasp.trees.pick_and_place import RUNNER_READS, RUNNER_WRITES, create_root
 from bt_grasp.trees.services import make_solvers, planning_services, tactile_services
+from bt_grasp.trees.summary import AttemptTruth, RunSummary
 from bt_grasp.trees.view.log import TickLogWriter
 from bt_grasp.trees.view.record import TickRecorder, TickSink
 from bt_grasp.vocabulary import CAUSE_ARM_FAULT, CAUSE_DROPPED, FAILURE_CAUSES, METHOD_NOVEL, RESULT_FAILURE
 
-
-@dataclass(frozen=True)
-class AttemptTruth:
-    """What the simulated cell's ground truth and fault log say of one attempt (the judge's
-    side of a record; the tree never sees it)."""
-
-    landed: bool | None  # a success's object reached the bin (None: not a success)
-    lost: tuple[Any, ...]  # the objects lost during it (drivers.sim.truth.ObjectFate)
-    faults: tuple[Any, ...]  # the fault log's entries during it (drivers.sim.faults.FaultEvent)
-
-
-@dataclass(frozen=True)
-class RunSummary:
-    """What a session did. :meth:`to_json` is the ``--summary`` file."""
-
-    picks: int  # attempts made
-    succeeded: int
-    failures: dict[str, int]  # cause -> count
-    cycle_s_median: float | None  # median attempt duration, cell clock
-    false_successes: int | None  # None when there is no ground truth (a real cell)
-    records: tuple[AttemptRecord, ...] = ()
-    cycle_s: tuple[float, ...] = ()
-    ticks: int = 0
-    stopped: str = ""  # why the session ended early ("" when it made every pick)
-    lost: int | None = None  # objects lost by the ground truth (None: a real cell)
-    unreported_losses: int | None = None  # of those, lost in an attempt not reported "dropped"
-    truths: tuple[AttemptTruth, ...] = ()  # simulated cell: one per record
-    phase_s: tuple[dict[str, float], ...] = ()  # per attempt: cell-clock seconds of each phase
-
-    @property
-    def cycle_s_p95(self) -> float | None:
-        return round(float(np.percentile(self.cycle_s, 95)), 3) if self.cycle_s else None
-
-    @property
-    def picks_per_hour(self) -> float | None:
-        """Successful picks per hour of the cell's clock (on the simulated cell that clock does
-        not run while the software computes)."""
-        total = sum(self.cycle_s)
-        return round(3600.0 * self.succeeded / total, 1) if total > 0 else None
-
-    @property
-    def phase_s_median(self) -> dict[str, float]:
-        return phase_medians(self.phase_s)
-
-    def to_json(self) -> dict[str, Any]:
-        """``picks``, ``succeeded``, ``failures`` (cause -> count), ``cycle_s_median``,
-        ``cycle_s_p95``, ``picks_per_hour`` (cell clock), ``phase_s_median`` (phase -> the
-        median seconds of it in an attempt, bt_grasp.trees.phases), ``false_successes``,
-        ``lost`` and ``unreported_losses`` (null on a real cell), and ``failed``: one entry
-        per failed attempt with its pick number, object, cause, message and the injected
-        faults that fired in it."""
-        return {
-            "picks": self.picks,
-            "succeeded": self.succeeded,
-            "failures": dict(self.failures),
-            "cycle_s_median": self.cycle_s_median,
-            "cycle_s_p95": self.cycle_s_p95,
-            "picks_per_hour": self.picks_per_hour,
-            "phase_s_median": self.phase_s_median,
-            "false_successes": self.false_successes,
-            "lost": self.lost,
-            "unreported_losses": self.unreported_losses,
-            "failed": [
-                {
-                    "pick": i,
-                    "object": r.object,
-                    "cause": r.failure_cause,
-                    "message": r.message,
-                    "injected": r.injected,
-                }
-                for i, r in enumerate(self.records, start=1)
-                if not r.succeeded
-            ],
-        }
+__all__ = ["AttemptTruth", "RunSummary", "halt", "run_session"]
 
 
 @dataclass
@@ -127,8 +58,10 @@ class _Session:
     unreported_losses: int = 0
     truths: list[AttemptTruth] = field(default_factory=list)
     phases: list[dict[str, float]] = field(default_factory=list)
+    computes: list[float] = field(default_factory=list)
     ticks: int = 0
     stopped: str = ""
+    compute_charge: str = COMPUTE_OFF
 
 
 class _FaultLog:
@@ -269,6 +202,8 @@ def run_session(
 
     faults = _FaultLog(sim)
     phases = PhaseClock()
+    pacer = pacer_for(cell.clock, cfg.tree.tick_period_s, sim)
+    state.compute_charge = pacer.charge
 
     def record(rec: AttemptRecord) -> None:
         if sim is not None:
@@ -327,8 +262,11 @@ def run_session(
             faults.start_attempt()
             bb.set(keys.CELL_INJECTED, "")
             phases.start()
-            status = _run_attempt(tree, cell, cfg, attempt, state, recorder, after_tick, phases)
+            charged_before = pacer.charged_s
+            status = _run_attempt(tree, cell, pacer, attempt, state, recorder, after_tick, phases)
             state.phases.append(phases.seconds)
+            if pacer.charge != CHARGE_WALL:
+                state.computes.append(pacer.charged_s - charged_before)
             started = read(keys.OUTCOME_STARTED)
             cycle = cell.clock.now_s() - started
             if status == Status.FAILURE:
@@ -413,24 +351,22 @@ def halt(tree: py_trees.trees.BehaviourTree, cell: Cell) -> None:
 def _run_attempt(
     tree: py_trees.trees.BehaviourTree,
     cell: Cell,
-    cfg: CellConfig,
+    pacer: TickPacer,
     attempt: int,
     state: _Session,
     recorder: TickRecorder | None,
     after_tick: Callable[[], None] = lambda: None,
     phases: PhaseClock | None = None,
 ) -> Status:
-    period = cfg.tree.tick_period_s
     while True:
         began_s = cell.clock.now_s()
-        tree.tick()
+        pacer.tick(tree)  # timed when compute is charged: the tick alone, not the views below
         after_tick()
         state.ticks += 1
         if recorder is not None:
             recorder.on_tick(attempt, cell.clock.now_s())
         status = tree.root.status
-        if status not in (Status.SUCCESS, Status.FAILURE):
-            cell.clock.sleep(period)
+        pacer.wait(running=status not in (Status.SUCCESS, Status.FAILURE))
         if phases is not None:  # the tick and the wait after it: the phase the tip is in
             phases.charge(tree, cell.clock.now_s() - began_s)
         if status in (Status.SUCCESS, Status.FAILURE):
@@ -479,4 +415,6 @@ def _summary(state: _Session, has_truth: bool) -> RunSummary:
         cycle_s=tuple(state.cycles),
         ticks=state.ticks,
         stopped=state.stopped,
+        compute_charge=state.compute_charge,
+        compute_attempt_s=tuple(state.computes),
     )

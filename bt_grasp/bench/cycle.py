@@ -3,9 +3,12 @@
 Sessions of the default belt (four objects, one per area), one per seed, with the default motion
 and with a collaborative one (the tool at most 0.25 m/s), each attempt's cell-clock seconds
 split by phase (bt_grasp.trees.phases). Printed: the median seconds of each phase in an attempt,
-the median and 95th-percentile cycle, successful picks per hour of the cell's clock, successes
-and false successes. The simulated cell's clock does not run while the software computes (its
-perception, planning and gate cost no cell time): the rates are the arm's and the gripper's.
+the median and 95th-percentile cycle, successful picks per hour of the cell's clock, the
+software's compute charged in an attempt (median), successes and false successes. The cell is
+the ideal one with the software's compute charged to its clock (``[sim] compute_charge =
+"measured"``): perception, planning and the gate cost the cell the time they take on this
+machine, as on a real cell, so the figures depend on the machine and its load and differ a
+little from run to run.
 """
 
 from __future__ import annotations
@@ -20,13 +23,14 @@ from typing import Any
 from bt_grasp.bench.faults import belt_session
 from bt_grasp.cli.run import DEFAULT_OBJECTS
 from bt_grasp.config import CellConfig
+from bt_grasp.config.profile import COMPUTE_MEASURED
 
 BELT = tuple(DEFAULT_OBJECTS)  # the default mix (a second copy of it finds no room on the belt)
 COLLABORATIVE_TOOL_SPEED_M_S = 0.25  # a person may be in the cell (ISO/TS 15066 speeds)
 
 
 def profiles() -> dict[str, CellConfig]:
-    cfg = CellConfig()
+    cfg = CellConfig().with_section("sim", compute_charge=COMPUTE_MEASURED)
     return {
         "default": cfg,
         "collaborative": cfg.with_section("motion", tool_speed_max_m_s=COLLABORATIVE_TOOL_SPEED_M_S),
@@ -44,11 +48,13 @@ def run_profile(
     solvers = solvers if solvers is not None else make_solvers(cfg)
     phases: list[dict[str, float]] = []
     cycles: list[float] = []
+    computes: list[float] = []
     succeeded = attempts = false_successes = 0
     for seed in seeds:
         s = belt_session(cfg, seed, BELT, solvers)
         phases.extend(s.phase_s)
         cycles.extend(s.cycle_s)
+        computes.extend(s.compute_attempt_s)
         succeeded += s.succeeded
         attempts += s.picks
         false_successes += s.false_successes or 0
@@ -59,6 +65,8 @@ def run_profile(
         cycle_s_median=None,
         false_successes=false_successes,
         cycle_s=tuple(cycles),
+        compute_charge=cfg.sim.effects.compute_charge,
+        compute_attempt_s=tuple(computes),
     )
     return {
         "attempts": attempts,
@@ -67,6 +75,7 @@ def run_profile(
         "cycle_s_median": round(statistics.median(cycles), 3) if cycles else None,
         "cycle_s_p95": whole.cycle_s_p95,
         "picks_per_hour": whole.picks_per_hour,
+        "compute_s_median": whole.compute_s_median,
         "phase_s_median": phase_medians(phases),
     }
 
@@ -90,8 +99,8 @@ def run(args: argparse.Namespace) -> int:
     for r in report.values():
         names.extend(n for n in r["phase_s_median"] if n not in names)
     print(
-        "a pick's phases, median seconds in an attempt"
-        f" (cell clock; {args.seeds} sessions of {len(BELT)} objects)"
+        "a pick's phases, median seconds in an attempt (cell clock, the software's compute"
+        f" charged as measured on this machine; {args.seeds} sessions of {len(BELT)} objects)"
     )
     print(f"{'phase':34}" + "".join(f"{k:>15}" for k in report))
     for n in names:
@@ -100,6 +109,7 @@ def run(args: argparse.Namespace) -> int:
         ("cycle_s_median", "cycle, median (s)"),
         ("cycle_s_p95", "cycle, p95 (s)"),
         ("picks_per_hour", "successful picks per hour"),
+        ("compute_s_median", "compute charged, median (s)"),
         ("succeeded", "succeeded"),
         ("attempts", "attempts"),
         ("false_successes", "false successes"),

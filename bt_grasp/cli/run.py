@@ -8,10 +8,13 @@ With no arguments: the simulated cell, a mixed set of objects on the belt, picke
 belt is empty (at most two attempts per object), a line per pick on stderr and the summary on
 stdout. ``--summary`` writes
 ``{"picks", "succeeded", "failures": {cause: count}, "cycle_s_median", "cycle_s_p95",
-"picks_per_hour", "phase_s_median": {phase: s}, "false_successes", "lost", "unreported_losses",
-"failed": [{"pick", "object", "cause", "message", "injected"}]}``
-(cycle times in the cell's clock: simulated seconds on the sim, where that clock does not run
-while the software computes; a phase is a step of the pick, bt_grasp/trees/phases.py;
+"picks_per_hour", "phase_s_median": {phase: s}, "compute_charge", "compute_s",
+"false_successes", "lost", "unreported_losses", "failed": [{"pick", "object", "cause",
+"message", "injected"}]}``
+(cycle times in the cell's clock: simulated seconds on the sim, where the software's compute
+costs cell time only when ``[sim] compute_charge`` is "measured", as on the realistic profile:
+``compute_s`` is the seconds of it charged, 0 when "off", null on a real cell whose wall clock
+runs while the software computes; a phase is a step of the pick, bt_grasp/trees/phases.py;
 ``false_successes`` is the number of picks the tree called done whose object is not in the
 bin, ``lost`` the objects that left the belt for anywhere but the bin and
 ``unreported_losses`` those of them no attempt reported "dropped", all by the simulation's
@@ -36,7 +39,7 @@ from typing import Any
 
 from bt_grasp.cli import arguments
 from bt_grasp.config import CellConfig, load_config, parse_faults
-from bt_grasp.config.profile import command_profile
+from bt_grasp.config.profile import COMPUTE_MEASURED, COMPUTE_OFF, command_profile
 from bt_grasp.errors import InputError
 from bt_grasp.outputs import Output, add_force_argument, check_outputs, open_new_text, write_text_atomic
 from bt_grasp.vocabulary import FAULT_NAMES, METHODS
@@ -247,7 +250,7 @@ def run(args: argparse.Namespace) -> int:
         if terminal is not None:
             terminal.finish()
     wall = time.perf_counter() - t0
-    print(format_summary(summary, wall))
+    print(format_summary(summary, wall, cfg.sim))
     if args.summary:
         write_text_atomic(args.summary, json.dumps(summary.to_json(), indent=2) + "\n", "--summary")
     if web is not None:
@@ -305,7 +308,8 @@ def input_files(args: argparse.Namespace, cfg: CellConfig) -> dict[str, Any]:
     return {"--config": args.config, "--model": args.model or cfg.stability.model_path}
 
 
-def format_summary(summary: Any, wall_s: float) -> str:
+def format_summary(summary: Any, wall_s: float, sim: Any = None) -> str:
+    """The summary's lines; ``sim`` (the config's [sim] section) says why compute was not charged."""
     rate = f" ({100.0 * summary.succeeded / summary.picks:.0f}%)" if summary.picks else ""
     failures = ", ".join(f"{c} {n}" for c, n in summary.failures.items()) or "none"
     cycle = "-" if summary.cycle_s_median is None else f"{summary.cycle_s_median:.2f} s"
@@ -322,9 +326,25 @@ def format_summary(summary: Any, wall_s: float) -> str:
             if summary.cycle_s_p95 is not None and summary.picks_per_hour is not None
             else []
         ),
+        format_compute(summary, sim),
         f"false successes: {false}",
         f"wall time: {wall_s:.1f} s, ticks: {summary.ticks}",
     ]
     if summary.stopped:
         lines.append(f"stopped: {summary.stopped}")
     return "\n".join(lines)
+
+
+def format_compute(summary: Any, sim: Any = None) -> str:
+    """One line on what the software's own compute cost of the cell's clock (bt_grasp.trees.pacing)."""
+    if summary.compute_charge == COMPUTE_MEASURED:
+        attempts = f"{summary.picks} attempt{'' if summary.picks == 1 else 's'}"
+        return f"compute charged to the cell clock: {summary.compute_s:.1f} s over {attempts} (measured)"
+    if summary.compute_charge == COMPUTE_OFF:
+        # Off by the profile (left out of [sim]), or given.
+        if sim is None or sim.compute_charge is not None:
+            why = 'compute_charge = "off"'
+        else:
+            why = f"{sim.profile or 'ideal'} profile"
+        return f"compute not charged ({why}: the clock stops while the software computes)"
+    return "compute in the cell clock as it runs (the wall clock runs while the software computes)"

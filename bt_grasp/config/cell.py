@@ -24,8 +24,8 @@ from bt_grasp.config.planning import (
     StabilityConfig,
 )
 from bt_grasp.config.profile import (
-    AREA_SETS,
     AREAS_THESIS,
+    EFFECT_CHOICES,
     EFFECT_KEYS,
     EFFECT_RANGES,
     PROFILE_EFFECTS,
@@ -147,6 +147,9 @@ class SimConfig:
     belt_height_error_m: float | None = None
     banana_arc_radius_m: float | None = None
     areas: str | None = None  # "default" (area_x_ranges_m) or "thesis"
+    # "measured": the software's compute costs cell time, tick by tick (trees/pacing.py);
+    # "off": the clock stops while it computes (profile.COMPUTE_CHARGES).
+    compute_charge: str | None = None
 
     @property
     def effects(self) -> CellEffects:
@@ -175,11 +178,9 @@ class SimConfig:
         for key, (lo, hi) in EFFECT_RANGES.items():
             if getattr(self, key) is not None:
                 require_in(getattr(self, key), key, lo, hi)
-        require(
-            self.areas is None or self.areas in AREA_SETS,
-            "areas",
-            f"must be one of {', '.join(AREA_SETS)}, got {self.areas!r}",
-        )
+        for key, words in EFFECT_CHOICES.items():
+            value = getattr(self, key)
+            require(value is None or value in words, key, f"must be one of {', '.join(words)}, got {value!r}")
         require(
             self.effects.areas != AREAS_THESIS or self.area_x_ranges_m == _DEFAULT_AREAS_M,
             "area_x_ranges_m",

@@ -10,7 +10,8 @@ Every default below and where it comes from: docs/realistic_cell.md#the-effects.
 A key left out is None in :class:`~bt_grasp.config.cell.SimConfig` and means "the profile's
 value"; :attr:`SimConfig.effects` resolves them into one :class:`CellEffects`, so a copy of a
 config with another profile (``cfg.with_section("sim", profile="realistic")``) changes every
-effect that was not given.
+effect that was not given. An effect is a number within :data:`EFFECT_RANGES` or one word of
+:data:`EFFECT_CHOICES`.
 """
 
 from __future__ import annotations
@@ -26,6 +27,15 @@ PROFILES = (PROFILE_IDEAL, PROFILE_REALISTIC)
 AREAS_DEFAULT = "default"  # sim.area_x_ranges_m, area 1 next to the reach limit
 AREAS_THESIS = "thesis"  # the belt in four equal quarters, area 1 at its far end
 AREA_SETS = (AREAS_DEFAULT, AREAS_THESIS)
+
+# Whether the software's own compute costs cell time (docs/realistic_cell.md#compute-time):
+# "measured": each tick of the tree advances the cell's clock by the time its computation took
+# on this machine, as the real cell's wall clock runs while the software thinks (times then
+# depend on the machine and its load); "off": the clock stops while the software computes
+# (bit-reproducible).
+COMPUTE_MEASURED = "measured"
+COMPUTE_OFF = "off"
+COMPUTE_CHARGES = (COMPUTE_MEASURED, COMPUTE_OFF)
 
 # The banana's midline bends on this radius in the ideal cell (drivers/sim/objects.py: a
 # 170 mm arc on 0.16 m subtends 61 degrees, chord / arc 0.95).
@@ -53,6 +63,7 @@ class CellEffects:
     belt_height_error_m: float = 0.0
     banana_arc_radius_m: float = BANANA_ARC_RADIUS_IDEAL_M
     areas: str = AREAS_DEFAULT
+    compute_charge: str = COMPUTE_OFF
 
     @property
     def calibration_error(self) -> bool:
@@ -82,6 +93,7 @@ PROFILE_EFFECTS: dict[str, CellEffects] = {
         belt_height_error_m=0.002,
         banana_arc_radius_m=0.09,
         areas=AREAS_THESIS,
+        compute_charge=COMPUTE_MEASURED,
     ),
 }
 
@@ -100,6 +112,12 @@ EFFECT_RANGES: dict[str, tuple[float, float]] = {
     "object_friction_spread": (0.0, 0.5),
     "belt_height_error_m": (0.0, 0.004),
     "banana_arc_radius_m": (0.06, 10.0),
+}
+
+# The words each of the other keys takes.
+EFFECT_CHOICES: dict[str, tuple[str, ...]] = {
+    "areas": AREA_SETS,
+    "compute_charge": COMPUTE_CHARGES,
 }
 
 

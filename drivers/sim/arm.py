@@ -62,6 +62,7 @@ class SimArm:
 
     def start(self, trajectory: JointTrajectory) -> None:
         w = self._world
+        w.compute.catch_up()
         q = w.arm_q()
         if self._status is MotionStatus.RUNNING:
             raise DriverError("SimArm: a motion is running; stop() it before starting another")
@@ -109,6 +110,7 @@ class SimArm:
 
     def stop(self) -> None:
         self._world.require()
+        self._world.compute.catch_up()
         if self._traj is not None:
             self._hold_here()
         if self._fault is None:
@@ -116,6 +118,7 @@ class SimArm:
 
     def recover(self) -> bool:
         self._world.require()
+        self._world.compute.catch_up()
         self._fault = None
         self._traj = None
         self._status = MotionStatus.IDLE

@@ -102,6 +102,14 @@ class SimCamera:
         self._frame_k = k
 
     def grab(self) -> Frame | None:
+        compute = self._world.compute
+        compute.catch_up()
+        # Waiting for the exposure, rendering and the noise are the simulator's work, not the
+        # software's: a real camera's frame arrives made (a compute charge leaves it out).
+        with compute.simulating:
+            return self._grab()
+
+    def _grab(self) -> Frame | None:
         w = self._world
         pc = w.cfg.perception
         self._wait_for_frame()

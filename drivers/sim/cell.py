@@ -2,7 +2,8 @@
 
 ``SimCell(cfg, seed)`` builds nothing until ``connect()``. Time is physics time: nothing moves
 until ``clock.sleep(dt)`` steps the physics, so a tree ticked against the sim is exactly
-repeatable for a seed and runs as fast as the machine allows.
+repeatable for a seed and runs as fast as the machine allows (unless the software's compute is
+charged to the clock: ``compute_charge``, below).
 
 The world (:class:`~bt_grasp.drivers.sim.world.SimWorld`: model, objects, time) and its drivers
 (each follows :mod:`bt_grasp.drivers.protocols` and the common rules the mocks follow) are
@@ -13,10 +14,14 @@ modules of their own; this one puts them together:
   taxels from touch sensors, in newtons;
 - :class:`~bt_grasp.drivers.sim.camera.SimCamera`: the fixed top-down mono camera;
 - :class:`~bt_grasp.drivers.sim.conveyor.SimConveyor`: a kinematic belt;
-- :class:`SimClock`: physics time.
+- :class:`SimClock`: physics time. It stops while the software computes; with
+  ``[sim] compute_charge = "measured"`` the runner charges that compute to it tick by tick
+  (trees/pacing.py), the simulator's own work (:meth:`SimCell.simulator_s`) left out.
 """
 
 from __future__ import annotations
+
+from collections.abc import Callable
 
 import mujoco
 import numpy as np
@@ -101,6 +106,22 @@ class SimCell:
     @property
     def faults(self) -> FaultInjector:
         return self.world.faults
+
+    @property
+    def compute_charge(self) -> str:
+        """Whether the software's compute costs this cell's time: "measured" or "off" (the
+        ``[sim] compute_charge`` effect, bt_grasp/config/profile.py); the runner applies it."""
+        return self.cfg.sim.effects.compute_charge
+
+    def simulator_s(self) -> float:
+        """Wall seconds the simulator has spent on its own work (physics, camera frames): the
+        part of a tick's time that is not the software's."""
+        return self.world.compute.simulating.total_s
+
+    def meter_compute(self, uncharged: Callable[[], float] | None) -> None:
+        """While set, every command to the drivers first runs the physics for ``uncharged()``
+        seconds, the software's compute since the last (drivers/sim/compute.py)."""
+        self.world.compute.meter(uncharged)
 
     def step_for(self, duration_s: float) -> int:
         """Run the physics for duration_s (rounded to whole steps, the rest carried over)."""

@@ -34,6 +34,7 @@ class SimConveyor:
 
     def advance(self, distance_m: float) -> None:
         self._world.require()
+        self._world.compute.catch_up()
         if self._status is MotionStatus.RUNNING:
             raise DriverError("SimConveyor: the belt is moving; stop() it first")
         distance_m = checks.belt_distance_m("SimConveyor", distance_m)
@@ -46,6 +47,7 @@ class SimConveyor:
         return self._status
 
     def stop(self) -> None:
+        self._world.compute.catch_up()
         self._running = False
         self._remaining = 0.0
         self._status = MotionStatus.IDLE

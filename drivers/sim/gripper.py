@@ -66,6 +66,7 @@ class SimGripper:
     def open(self, width_m: float | None = None) -> None:
         w = self._world
         w.require()
+        w.compute.catch_up()
         self._check_idle()
         max_w = w.cfg.gripper.max_opening_m
         # A width beyond the fingers' travel opens them fully (the servo's limit), as before.
@@ -86,6 +87,7 @@ class SimGripper:
     def close(self, force_n: float, width_m: float = 0.0) -> None:
         w = self._world
         w.require()
+        w.compute.catch_up()
         self._check_idle()
         force_n = checks.close_force_n(_WHO, force_n)
         width_m = checks.finger_width_m(_WHO, "close width", width_m, math.inf)
@@ -133,6 +135,7 @@ class SimGripper:
 
     def stop(self) -> None:
         self._world.require()
+        self._world.compute.catch_up()
         if self._status is MotionStatus.RUNNING:
             self._hold_here()
         if self._fault is None:

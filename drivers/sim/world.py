@@ -20,6 +20,7 @@ import numpy as np
 from bt_grasp.cell_errors import SessionErrors, draw_session_errors
 from bt_grasp.config import CellConfig
 from bt_grasp.datatypes import PADS, TAXELS_PER_PAD
+from bt_grasp.drivers.sim.compute import ComputeMeter
 from bt_grasp.drivers.sim.faults import FaultInjector
 from bt_grasp.drivers.sim.handles import Handles, Instance
 from bt_grasp.drivers.sim.objects import object_spec
@@ -89,6 +90,10 @@ class SimWorld:
         self._resets: list[ResetHook] = []
         self._controls: list[ControlHook] = []
         self._step_debt_s = 0.0
+        # The simulator's own wall time, and the software's compute charged before each
+        # command when a compute charge meters it (drivers/sim/compute.py); off, it changes
+        # no physics.
+        self.compute = ComputeMeter(self.step_for)
         # A slip fault drawn at a close, waiting for the next arm motion that carries the object.
         self._slip_pending = False
 
@@ -189,10 +194,11 @@ class SimWorld:
         m, d = h.model, h.data
         dt = m.opt.timestep
         controls = tuple(self._controls)
-        for _ in range(n):
-            for control in controls:
-                control(d.time, dt)
-            mujoco.mj_step(m, d)
+        with self.compute.simulating:
+            for _ in range(n):
+                for control in controls:
+                    control(d.time, dt)
+                mujoco.mj_step(m, d)
 
     # ------------------------------------------------------------------ the arm's joints
     def arm_q(self) -> np.ndarray:
