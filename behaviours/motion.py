@@ -298,8 +298,11 @@ class MoveVertical(_ArmMotion):
         )
         if z_to is None:
             return None
+        # The lift raises the object in the fingers (the carry's scales); the other vertical
+        # moves are the empty gripper's by the object.
+        kind = "carry" if self.target == "lift" else "near"
         mp = core_motion.plan_vertical(
-            self.solver, q, float(p[0]), float(p[1]), float(p[2]), z_to, yaw, self.motion_cfg
+            self.solver, q, float(p[0]), float(p[1]), float(p[2]), z_to, yaw, self.motion_cfg, kind=kind
         )
         if not mp.ok or mp.trajectory is None:
             return f"vertical move to z {z_to:.3f} m: {mp.reason}"

@@ -148,8 +148,11 @@ def plan_vertical(
     yaw: float,
     cfg_motion: MotionConfig,
     dt_s: float | None = None,
+    kind: str = "near",
 ) -> MotionPlan:
-    """A straight vertical TCP segment from z_from to z_to at (x, y), yaw held.
+    """A straight vertical TCP segment from z_from to z_to at (x, y), yaw held, at the scales of
+    motion ``kind`` (MotionConfig.scales: "near" for the empty gripper by the object, "carry"
+    for the lift of a held one).
 
     q_start must put the TCP at the segment's start (it is where the previous motion ended);
     a mismatch is a wiring mistake and raises :class:`PlanningError`. An IK failure on the way
@@ -163,8 +166,7 @@ def plan_vertical(
         if not math.isfinite(v):
             raise PlanningError(f"plan_vertical: {name} must be finite, got {v!r}")
     kin = solver.cfg
-    # A straight vertical segment is always near the object: the descent, the lift, a back-off.
-    lim = JointLimits.of_solver(cfg, solver, kind="near")
+    lim = JointLimits.of_solver(cfg, solver, kind=kind)
     # q_start may be measured (a lift from where the arm stands): onto the limits, as in
     # plan_joint_motion.
     q_start = measured_into_limits(q_start, lim, cfg.measured_limit_tolerance_rad)
@@ -396,7 +398,7 @@ def plan_pick(
             if not descend.ok or descend.q_end is None:
                 failures.append((f"descend: {descend.reason}", descend.ik_reason))
                 continue
-            lift = plan_vertical(solver, descend.q_end, x, y, z_grasp, z_lift, yaw_try, mot, dt_s)
+            lift = plan_vertical(solver, descend.q_end, x, y, z_grasp, z_lift, yaw_try, mot, dt_s, "carry")
             if not lift.ok:
                 failures.append((f"lift: {lift.reason}", lift.ik_reason))
                 continue

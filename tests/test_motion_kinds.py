@@ -1,6 +1,7 @@
 """Each kind of motion takes its own scales of the Panda's limits: the free moves of the empty
-gripper (``motion.velocity_scale`` & co.), the straight moves near the object (``near_``) and
-the carry to the bin (``carry_``); a bring-up slows them all."""
+gripper (``motion.velocity_scale`` & co.), its straight moves by the object (``near_``) and the
+moves with the object in the fingers, the lift and the carry to the bin (``carry_``); a bring-up
+slows them all."""
 
 from __future__ import annotations
 
@@ -51,7 +52,7 @@ def scaled(kind: str, factor: float) -> MotionConfig:
 
 @pytest.mark.parametrize(
     "kind, moves",
-    [("free", ("approach",)), ("near", ("descend", "lift")), ("carry", ("carry",))],
+    [("free", ("approach",)), ("near", ("descend",)), ("carry", ("lift", "carry"))],
 )
 def test_each_kind_s_scales_time_its_own_motions_and_no_other(solver, kind, moves):
     base = pick_and_place(solver, CFG.motion)
@@ -64,16 +65,16 @@ def test_each_kind_s_scales_time_its_own_motions_and_no_other(solver, kind, move
             np.testing.assert_array_equal(slower[name].q_rad, traj.q_rad, err_msg=name)
 
 
-@pytest.mark.parametrize("kind, move", [("near", "descend"), ("near", "lift"), ("carry", "carry")])
+@pytest.mark.parametrize("kind, move", [("near", "descend"), ("carry", "lift"), ("carry", "carry")])
 def test_a_motion_keeps_the_joint_velocity_of_its_kind(solver, kind, move):
     traj = pick_and_place(solver, CFG.motion)[move]
     v_max = ARM_LIMITS["panda"].velocity_rad_s * CFG.motion.scales(kind)[0]
     assert np.all(np.abs(traj.dq_rad_s) <= v_max * (1 + 1e-9))
 
 
-def test_the_near_moves_are_slower_than_the_free_ones_by_default():
+def test_the_moves_with_the_object_are_the_slowest_and_the_free_ones_the_fastest_by_default():
     free, near, carry = (CFG.motion.scales(k) for k in ("free", "near", "carry"))
-    assert near <= carry < free
+    assert carry < near < free
     lim_free = JointLimits.panda(CFG.motion)
     lim_near = JointLimits.panda(CFG.motion, kind="near")
     assert np.all(lim_near.velocity_rad_s < lim_free.velocity_rad_s)

@@ -124,27 +124,26 @@ class MotionConfig:
 
     Three kinds of motion get their own scales: the free moves of the empty gripper through
     the space above the belt (the ready pose, the approach, a joint-space rise) take
-    ``velocity_scale`` & co.; the straight moves near the object (the descent, the lift, a
-    back-off and re-descent, a lift clear) the ``near_`` ones, since there the fingers are a few
-    mm from the object and a lifted object is just leaving the belt; the carry to the bin with
-    the object in the fingers the ``carry_`` ones.
+    ``velocity_scale`` & co.; the straight moves of the empty gripper by the object (the
+    descent, a back-off and re-descent, a lift clear) the ``near_`` ones, since there the
+    fingers land a few mm from the object; the moves with the object in the fingers (the lift
+    and the carry to the bin) the ``carry_`` ones.
     """
 
-    # 0.7, not 1.0: the Panda's controller refuses a command at its published limits (a
-    # joint's measured motion overshoots the commanded one), so the planner keeps a margin.
-    # Measured over the belt (python -m bt_grasp.bench cycle): a free move at 0.7 takes about
-    # half its time at 0.3. Near the object 0.3: at 0.5 the lift's acceleration pulls a grasp
-    # near the edge of its friction cone out of the pads (tests/test_sim_grasp.py's can). The
-    # carry 0.3: faster, a soft object is squeezed further into the pads on the way (at 0.5 the
-    # soft ball reaches the bin with the fingers at 47.1 mm, 8.4 mm narrower than where they
-    # held it; at 0.7 the tennis ball 5.1 mm), which the release takes for an object pushed
-    # out of the fingers.
+    # 0.7, not 1.0: a margin below the published limits, which the Panda's controller
+    # enforces with a reflex that stops the arm. Measured over the belt (python -m
+    # bt_grasp.bench cycle): a free move at 0.7 takes about half its time at 0.3. Near the
+    # object 0.5. With the object 0.3: at 0.5 the lift's acceleration pulls a grasp near the
+    # edge of its friction cone out of the pads (tests/test_sim_grasp.py's can), and the carry
+    # squeezes a soft object further into the pads (the soft ball reaches the bin with the
+    # fingers at 47.1 mm, 8.4 mm narrower than where they held it; at 0.7 the tennis ball
+    # 5.1 mm), which the release takes for an object pushed out of the fingers.
     velocity_scale: float = 0.7
     acceleration_scale: float = 0.7
     jerk_scale: float = 0.7
-    near_velocity_scale: float = 0.3
-    near_acceleration_scale: float = 0.3
-    near_jerk_scale: float = 0.3
+    near_velocity_scale: float = 0.5
+    near_acceleration_scale: float = 0.5
+    near_jerk_scale: float = 0.5
     carry_velocity_scale: float = 0.3
     carry_acceleration_scale: float = 0.3
     carry_jerk_scale: float = 0.3
