@@ -309,11 +309,10 @@ class MoveVertical(_ArmMotion):
         return mp.trajectory
 
 
-class Descend(MoveVertical):
-    """Down to the grasp height: the pick plan's descent, from where the approach ended."""
+class _PickSegment(MoveVertical):
+    """A vertical move of the pick plan: its ``TARGET`` height, its stored ``SEGMENT``."""
 
-    READS = (keys.MOTION_PICK,)
-    SEGMENT = "descend"
+    TARGET = ""
 
     def __init__(
         self,
@@ -323,10 +322,18 @@ class Descend(MoveVertical):
         gripper: GripperConfig,
         tree: TreeConfig,
     ) -> None:
-        super().__init__(name, "grasp", kinematics, motion, gripper, tree)
+        super().__init__(name, self.TARGET, kinematics, motion, gripper, tree)
 
 
-class Lift(MoveVertical):
+class Descend(_PickSegment):
+    """Down to the grasp height: the pick plan's descent, from where the approach ended."""
+
+    READS = (keys.MOTION_PICK,)
+    SEGMENT = "descend"
+    TARGET = "grasp"
+
+
+class Lift(_PickSegment):
     """Lift the object ``kinematics.lift_height_m``, watching the grasp's two witnesses.
 
     Every tick while moving, and at the top: the taxels and the fingers' width
@@ -341,6 +348,7 @@ class Lift(MoveVertical):
 
     READS: tuple[str, ...] = (keys.GRIPPER_HELD_WIDTH, keys.GRIPPER_SENSOR_FAULT, keys.MOTION_PICK)
     SEGMENT: str | None = "lift"
+    TARGET = "lift"
     WRITES: tuple[str, ...] = (
         keys.GRIPPER_CONTACT,
         keys.GRIPPER_PAD_FORCES,
@@ -348,17 +356,7 @@ class Lift(MoveVertical):
         keys.OUTCOME_LOST,
         keys.MOTION_FELL,
     )
-
-    def __init__(
-        self,
-        name: str,
-        kinematics: KinematicsConfig,
-        motion: MotionConfig,
-        gripper: GripperConfig,
-        tree: TreeConfig,
-    ) -> None:
-        super().__init__(name, "lift", kinematics, motion, gripper, tree)
-        self.drop_zones: DropZones | None = None
+    drop_zones: DropZones | None = None  # setup()
 
     def setup(self, **kwargs: Any) -> None:
         super().setup(**kwargs)

@@ -282,6 +282,11 @@ class TreeConfig:
     max_failed_attempts_per_object: int = 2
     # Re-perceive and pick again after the object is lost in lift or transport, this many times.
     max_lost_object_retries: int = 1
+    # Counting the objects on the belt after something fell (CheckNothingLost): every object
+    # seen is not yet all there while one still moves (a ball knocked rolling may leave the belt
+    # a second later); the count waits at most this long (cell clock) for the belt to come to
+    # rest, as the simulated cell's judge waits (sim: tree.judge_rest_max_s).
+    belt_rest_max_s: float = 6.0
     # arm.recover() calls before the fault recovery gives up.
     max_recover_attempts: int = 3
     # A stored trajectory (the pick plan's approach, descent, lift) is followed when the arm is
@@ -332,6 +337,7 @@ class TreeConfig:
         require_in(self.view_clear_hand_margin_m, "view_clear_hand_margin_m", 0, CELL_EXTENT_M)
         require_in(self.judge_settle_s, "judge_settle_s", 0, 60.0)
         require_in(self.judge_rest_max_s, "judge_rest_max_s", 0, 60.0)
+        require_in(self.belt_rest_max_s, "belt_rest_max_s", 0, 60.0)
 
 
 # --------------------------------------------------------------------------- the cell

@@ -8,6 +8,7 @@ export MUJOCO_GL="${MUJOCO_GL:-osmesa}"
 R=docs/results
 J="--jobs ${JOBS:-2}"
 WB="--config $R/whole_belt.toml"
+CS="--config $R/clock_stopped.toml"  # bit-reproducible: the clock stops while the software computes
 # Only this script's own outputs are removed (records files are never overwritten otherwise).
 rm -rf "$R/simple" "$R/complex" "$R/simple_gripper_faults" "$R/simple_all_faults" \
        "$R/stability_data" "$R/stability" "$R/gate_off" "$R/gate_on"
@@ -16,14 +17,14 @@ rm -rf "$R/simple" "$R/complex" "$R/simple_gripper_faults" "$R/simple_all_faults
     | sed 's/^/modified: /'; } > "$R/commit.txt" 2>/dev/null || true
 
 # 1. The comparative experiment (thesis 5.3): 5 simple objects x 4 areas x 5 trials, both methods.
-bt-grasp experiment --method both --objects simple --trials-per-area 5 --seed 0 --no-gate $J --out $R/simple
+bt-grasp experiment $CS --method both --objects simple --trials-per-area 5 --seed 0 --no-gate $J --out $R/simple
 # 2. The complex set, both methods.
-bt-grasp experiment --method both --objects complex --trials-per-area 5 --seed 0 --no-gate $J --out $R/complex
+bt-grasp experiment $CS --method both --objects complex --trials-per-area 5 --seed 0 --no-gate $J --out $R/complex
 # 3. The thesis's remaining failure mode injected: the gripper does not close 10% of the time.
-bt-grasp experiment --method both --objects simple --trials-per-area 5 --seed 0 --no-gate $J \
+bt-grasp experiment $CS --method both --objects simple --trials-per-area 5 --seed 0 --no-gate $J \
     --faults gripper_no_close=0.1 --out $R/simple_gripper_faults
 # 3b. Every fault of the simulated cell at once (not in the thesis): the tree's recoveries.
-bt-grasp experiment --method both --objects simple --trials-per-area 5 --seed 0 --no-gate $J \
+bt-grasp experiment $CS --method both --objects simple --trials-per-area 5 --seed 0 --no-gate $J \
     --faults gripper_no_close=0.1,slip=0.05,taxel_dropout=0.05,camera_drop=0.05,arm_reflex=0.02 \
     --out $R/simple_all_faults
 # 4. Stability data: every object over the whole belt (past the reach), gripper faults on.
