@@ -104,7 +104,7 @@ class OpenAndAccount(OpenGripper):
     """
 
     READS = OpenGripper.READS + (keys.GRIPPER_HELD_WIDTH,) + LOSS_READS
-    WRITES = OpenGripper.WRITES + LOSS_WRITES + (keys.MOTION_FELL,)
+    WRITES = OpenGripper.WRITES + LOSS_WRITES + (keys.MOTION_FELL, keys.MOTION_IN_BIN)
 
     def __init__(self, name: str, gripper: GripperConfig) -> None:
         super().__init__(name, gripper)
@@ -138,6 +138,7 @@ class OpenAndAccount(OpenGripper):
             self.set(keys.MOTION_FELL, (x, y))
             self.feedback_message += f" (the object fell onto the belt at ({x:.3f}, {y:.3f}) m)"
         elif self.drop_zones.over_bin(x, y):
+            self.set(keys.MOTION_IN_BIN, True)  # the count of the belt expects it gone
             self.feedback_message += " (the object fell into the bin)"
         else:
             where = describe_loss((x, y, z), self.name)

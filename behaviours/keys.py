@@ -28,6 +28,7 @@ MOTION_PICK = "/motion/pick"  # the PickPlan of the current grasp
 MOTION_IK_TRIES = "/motion/ik_tries"  # PlanApproach calls for the current grasp
 MOTION_RELEASES = "/motion/releases"  # objects released in the bin this session
 MOTION_FELL = "/motion/fell_xy_m"  # where the object fell out of the fingers over the belt (None: it did not)
+MOTION_IN_BIN = "/motion/fell_into_bin"  # the object fell out of the fingers over the bin
 
 # --------------------------------------------------------------------------- /gripper
 GRIPPER_CONTACT = "/gripper/contact"  # both pads above the threshold at the last check
@@ -105,6 +106,12 @@ KEYS: tuple[KeyInfo, ...] = (
         MOTION_FELL,
         "tuple[float, float] or None",
         "base-frame (x, y) where the object fell out of the fingers over the belt, until it is seen again",
+    ),
+    KeyInfo(
+        MOTION_IN_BIN,
+        "bool",
+        "the object left the fingers over the bin, outside the release: it lies in the bin (the"
+        " count of the belt expects it gone)",
     ),
     KeyInfo(GRIPPER_CONTACT, "bool", "both pads above contact_threshold_n at the last check"),
     KeyInfo(GRIPPER_PAD_FORCES, "tuple[float, float]", "the pads' total forces (N) at the last check"),

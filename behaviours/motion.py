@@ -355,6 +355,7 @@ class Lift(_PickSegment):
         keys.GRIPPER_SENSOR_FAULT,
         keys.OUTCOME_LOST,
         keys.MOTION_FELL,
+        keys.MOTION_IN_BIN,
     )
     drop_zones: DropZones | None = None  # setup()
 
@@ -386,12 +387,21 @@ class Lift(_PickSegment):
             )
 
     def lost(self, what: str, text: str) -> Status:
-        """The object left the fingers here: back on the belt ("slip") or lost ("dropped")."""
+        """The object left the fingers here: back on the belt or into the bin ("slip") or lost
+        ("dropped")."""
         assert self.drop_zones is not None, "setup() sets the drop zones"
         xyz = self.tcp_now()
         if self.drop_zones.over_belt(xyz[0], xyz[1]):
             self.set(keys.MOTION_FELL, (xyz[0], xyz[1]))
             return self.fail(CAUSE_SLIP, f"{what} over the belt at ({xyz[0]:.3f}, {xyz[1]:.3f}) m: {text}")
+        if self.drop_zones.over_bin(xyz[0], xyz[1]):
+            # Not the release (that is Place's open, on both witnesses): not a success, but
+            # nothing is lost either, and there is nothing on the belt to pick again.
+            self.set(keys.MOTION_IN_BIN, True)
+            return self.fail(
+                CAUSE_SLIP,
+                f"{what} over the bin at ({xyz[0]:.3f}, {xyz[1]:.3f}) m: it fell into the bin: {text}",
+            )
         where = describe_loss(xyz, self.name)
         self.set(keys.OUTCOME_LOST, where)
         return self.fail(CAUSE_DROPPED, f"{what}, off the belt: lost at {where}: {text}")

@@ -66,6 +66,7 @@ PER_ATTEMPT_KEYS: dict[str, Any] = {
     keys.OUTCOME_RECORD: None,
     keys.OUTCOME_LOST: "",
     keys.MOTION_FELL: None,
+    keys.MOTION_IN_BIN: False,
 }
 
 
@@ -316,7 +317,7 @@ class CheckNothingLost(CellBehaviour):
     hold all of them too.
     """
 
-    READS = (keys.MOTION_FELL, keys.GRASP_CONFIRMED) + LOSS_READS
+    READS = (keys.MOTION_FELL, keys.MOTION_IN_BIN, keys.GRASP_CONFIRMED) + LOSS_READS
     WRITES = (keys.MOTION_FELL,) + LOSS_WRITES
 
     def __init__(self, name: str, tree: TreeConfig, consistency_cfg: ConsistencyConfig) -> None:
@@ -366,6 +367,10 @@ class CheckNothingLost(CellBehaviour):
         if confirmed is None:
             return self.ok("no grasp confirmed yet: nothing to count")
         objects = confirmed.perception.objects
+        if self.get(keys.MOTION_IN_BIN):  # the target fell into the bin: the belt holds the rest
+            objects = tuple(o for o in objects if o.id != confirmed.perception.target_id)
+            if not objects:
+                return self.ok("the object fell into the bin; nothing else was on the belt")
         before = len(objects)
         frame = self.cell.camera.grab()
         self.frames += 1
@@ -436,10 +441,11 @@ class RetryOnLostObject(CellMixin, py_trees.decorators.Decorator):
     """Run the pick again (which re-perceives) when it failed because the object was lost.
 
     Only a failure with cause "slip" is retried, at most ``tree.max_lost_object_retries``
-    times; any other failure passes through to the skip branch.
+    times, and not when the object fell into the bin (``/motion/fell_into_bin``: there is
+    nothing to pick again); any other failure passes through to the skip branch.
     """
 
-    READS = (keys.OUTCOME_CAUSE,)
+    READS = (keys.OUTCOME_CAUSE, keys.MOTION_IN_BIN)
 
     def __init__(self, name: str, child: py_trees.behaviour.Behaviour, tree: TreeConfig) -> None:
         py_trees.decorators.Decorator.__init__(self, name=name, child=child)
@@ -456,7 +462,8 @@ class RetryOnLostObject(CellMixin, py_trees.decorators.Decorator):
             return self.ok(self.decorated.feedback_message)
         if status == Status.RUNNING:
             return self.running(f"retries {self.retries}/{self.max_retries}")
-        if self.get(keys.OUTCOME_CAUSE) == CAUSE_SLIP and self.retries < self.max_retries:
+        again = self.get(keys.OUTCOME_CAUSE) == CAUSE_SLIP and not self.get(keys.MOTION_IN_BIN)
+        if again and self.retries < self.max_retries:
             self.retries += 1
             return self.running(
                 f"object lost: re-perceiving and picking again ({self.retries}/{self.max_retries})"

@@ -98,3 +98,21 @@ def test_preempted_lift_stops_the_arm(at_grasp, solvers):
     q = at_grasp.arm.state().q_rad
     at_grasp.clock.advance(1.0)
     np.testing.assert_array_equal(at_grasp.arm.state().q_rad, q)
+
+
+def test_an_object_lost_over_the_bin_fell_into_it_a_slip_not_a_loss(at_grasp, solvers):
+    # The bin where the mock arm lifts (0.307, 0.0) m: the object falls into it. Not a success
+    # (the opening fingers did not let it go), not lost, nothing to pick again.
+    from bt_grasp.attempts import DropZones
+
+    zones = DropZones(ZONES.belt_x_m, ZONES.belt_y_m, bin_xy_m=(0.307, 0.0), bin_half_m=0.14)
+    b = Lift("Lift", CFG.kinematics, CFG.motion, CFG.gripper, CFG.tree)
+    b.setup(cell=at_grasp, drop_zones=zones, **solvers)
+    BB.storage[keys.MOTION_IN_BIN] = False
+    assert tick(b) == Status.RUNNING
+    at_grasp.gripper.set_state(width_m=0.0, taxels_n=0.0)
+    assert tick(b) == Status.FAILURE
+    assert BB.storage[keys.OUTCOME_CAUSE] == "slip" and BB.storage[keys.MOTION_IN_BIN] is True
+    assert "over the bin at (0.307, " in b.feedback_message and "it fell into the bin" in b.feedback_message
+    assert not BB.storage.get(keys.OUTCOME_LOST)
+    assert at_grasp.arm.call_names()[-1] == "stop"

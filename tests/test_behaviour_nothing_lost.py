@@ -181,3 +181,24 @@ def test_a_ball_that_rolls_off_the_belt_after_the_count_began_is_lost():
             break
     assert statuses[-1] == Status.FAILURE
     assert BB.storage[keys.OUTCOME_CAUSE] == "dropped"
+
+
+def test_after_the_target_fell_into_the_bin_the_rest_is_all_there():
+    # A (the leftmost: the target) fell into the bin: B and C are what the belt must hold.
+    check, _ = make([A, B_APART, C], [B_APART, C])
+    BB.storage[keys.MOTION_IN_BIN] = True
+    assert run(check, REST_FRAMES) == AT_REST
+    assert check.feedback_message == "all 2 object(s) still on the belt"
+
+
+def test_a_slip_into_the_bin_is_not_picked_again():
+    from bt_grasp.behaviours.outcome import RetryOnLostObject
+
+    cfg = CellConfig()
+    retry = RetryOnLostObject("Re-perceive if lost", py_trees.behaviours.Failure(name="Pick"), cfg.tree)
+    retry.setup(cell=mock_cell())
+    BB.storage[keys.OUTCOME_CAUSE] = "slip"
+    BB.storage[keys.MOTION_IN_BIN] = False
+    assert tick(retry) == Status.RUNNING  # fell onto the belt: look again
+    BB.storage[keys.MOTION_IN_BIN] = True
+    assert tick(retry) == Status.FAILURE and retry.feedback_message == "not retried: slip"
