@@ -22,13 +22,20 @@ PADS = 2
 # --------------------------------------------------------------------------- trajectories
 @dataclass(frozen=True)
 class JointTrajectory:
-    """A sampled joint trajectory: N samples of 7 joints at a fixed period."""
+    """A sampled joint trajectory: N samples of 7 joints at a fixed period.
+
+    ``planned_limits``: the (velocity, acceleration, jerk) limits per joint it was planned
+    under (rad/s, rad/s^2, rad/s^3: the arm's published ones times its kind of motion's scales,
+    slowed further where the tool's speed cap asked), for a driver whose robot re-plans the
+    motion itself (franky) and must do it under the same limits; None when not planned so.
+    """
 
     t_s: np.ndarray  # (N,)
     q_rad: np.ndarray  # (N, 7)
     dq_rad_s: np.ndarray  # (N, 7)
     ddq_rad_s2: np.ndarray  # (N, 7)
     dt_s: float
+    planned_limits: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     def __post_init__(self) -> None:
         n = len(self.t_s)

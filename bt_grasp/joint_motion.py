@@ -75,6 +75,10 @@ class JointLimits:
             jerk_rad_s3=arm.jerk_rad_s3 * j,
         )
 
+    def dynamics(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(velocity, acceleration, jerk) limits: JointTrajectory.planned_limits."""
+        return (self.velocity_rad_s.copy(), self.acceleration_rad_s2.copy(), self.jerk_rad_s3.copy())
+
     @classmethod
     def of_solver(cls, cfg: MotionConfig, solver: Any, kind: str = "free") -> JointLimits:
         """The limits of the arm the IK solver's model is (its position limits, its dynamics)."""
@@ -242,7 +246,7 @@ def _plan_joint_motion(
         q[i], dq[i], ddq[i] = p, v, a
     # The held end sample is the goal exactly (at_time(duration) carries round-off).
     q[-1], dq[-1], ddq[-1] = q_goal, 0.0, 0.0
-    out = JointTrajectory(t_s=t, q_rad=q, dq_rad_s=dq, ddq_rad_s2=ddq, dt_s=dt)
+    out = JointTrajectory(t_s=t, q_rad=q, dq_rad_s=dq, ddq_rad_s2=ddq, dt_s=dt, planned_limits=lim.dynamics())
     bad = limit_violations(out, lim)
     if bad:
         raise MotionError(f"joint motion breaks a limit: {bad[0]}")

@@ -227,7 +227,7 @@ def plan_vertical(
         s_traj = ruckig_rest_to_rest(
             np.zeros(1), np.array([length]), np.array([v_s]), np.array([a_s]), np.array([j_s])
         )
-        traj = _sample_path(spline, s_traj, length, dt, knots[-1])
+        traj = _sample_path(spline, s_traj, length, dt, knots[-1], lim)
         bad = limit_violations(traj, lim)
         if not bad:
             break
@@ -245,7 +245,9 @@ def plan_vertical(
     return MotionPlan(ok=True, reason="", trajectory=traj, q_end=knots[-1].copy())
 
 
-def _sample_path(spline: _JointPath, s_traj, length: float, dt: float, q_end: np.ndarray) -> JointTrajectory:
+def _sample_path(
+    spline: _JointPath, s_traj, length: float, dt: float, q_end: np.ndarray, lim: JointLimits
+) -> JointTrajectory:
     t = sample_times(s_traj.duration, dt)
     s = np.empty(len(t))
     sd = np.empty(len(t))
@@ -259,7 +261,9 @@ def _sample_path(spline: _JointPath, s_traj, length: float, dt: float, q_end: np
     dq = d1 * sd[:, None]
     ddq = spline(s, 2) * (sd**2)[:, None] + d1 * sdd[:, None]
     q[-1], dq[-1], ddq[-1] = q_end, 0.0, 0.0
-    return JointTrajectory(t_s=t, q_rad=q, dq_rad_s=dq, ddq_rad_s2=ddq, dt_s=dt)
+    return JointTrajectory(
+        t_s=t, q_rad=q, dq_rad_s=dq, ddq_rad_s2=ddq, dt_s=dt, planned_limits=lim.dynamics()
+    )
 
 
 def _line_deviation(

@@ -177,6 +177,17 @@ def test_pick_motions_executed_as_franky_does_stay_on_the_planned_path():
                 assert type(robot.moves[-1]) is franky.JointWaypointMotion
                 tcp = np.array([solver.fk(q)[0] for q in np.vstack([traj.q_rad[:1], qs, traj.q_rad[-1:]])])
                 worst_m = max(worst_m, line_deviation_m(tcp))
+            # The carry is planned slower than a free move (the carry's scales): franky, which
+            # re-plans a joint motion itself, must take as long as the plan, not the config's
+            # free moves' time.
+            place = motion.plan_place(solver, arm.state().q_rad, cfg.tree.place_position_m, yaw, cfg.motion)
+            assert place.ok, place.reason
+            arm.start(place.trajectory)
+            t, qs = robot.executed[-1]
+            robot._q, robot._path = qs[-1].copy(), None
+            assert arm.poll() is arm.poll().SUCCEEDED
+            assert isinstance(robot.moves[-1], franky.JointMotion)
+            assert t[-1] == pytest.approx(place.trajectory.duration_s, rel=DURATION_RTOL)
             arm.start(
                 motion.plan_joint_motion(
                     arm.state().q_rad,

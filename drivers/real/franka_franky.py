@@ -26,6 +26,7 @@ own exceptions, and the plain RuntimeError a planner error becomes) is the fault
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -80,6 +81,17 @@ def _point_to_point(traj: JointTrajectory) -> bool:
     steps = np.diff(traj.q_rad, axis=0)
     one_way = np.all((steps >= -1e-12).all(axis=0) | (steps <= 1e-12).all(axis=0))
     return bool(rest and one_way)
+
+
+def planned_limits(traj: JointTrajectory, default: JointLimits) -> JointLimits:
+    """The limits ``traj`` was planned under (its kind of motion's, slowed for the tool's speed
+    cap), else ``default`` (the config's free moves'): franky re-plans a joint motion itself, and
+    under the config's limits a carry planned slower, or a swing slowed for the cap, would run
+    as fast as a free move."""
+    if traj.planned_limits is None:
+        return default
+    v, a, j = traj.planned_limits
+    return dataclasses.replace(default, velocity_rad_s=v, acceleration_rad_s2=a, jerk_rad_s3=j)
 
 
 def franky_motion_plan(
@@ -201,7 +213,7 @@ class FrankyArm(FrankaArmBase):
         assert self._robot_limits is not None
         plan = franky_motion_plan(
             trajectory,
-            self.limits,
+            planned_limits(trajectory, self.limits),
             self._robot_limits,
             lambda q: self._fk.fk(q)[0],
             self.cfg.waypoint_period_s,
