@@ -282,6 +282,7 @@ class MoveVertical(_ArmMotion):
         self.target = target
         self.kinematics_cfg = kinematics
         self.gripper_cfg = gripper
+        self.tree_cfg = tree
         self.replan_tolerance_rad = 0.0 if tree is None else tree.replan_tolerance_rad
 
     def make(self) -> JointTrajectory | str | None:
@@ -438,19 +439,8 @@ class Place(Lift):
     SEGMENT = None  # its own motion: the carry to the bin (make)
     WRITES = Lift.WRITES + (keys.MOTION_RELEASES,)
 
-    def __init__(
-        self,
-        name: str,
-        kinematics: KinematicsConfig,
-        motion: MotionConfig,
-        gripper: GripperConfig,
-        tree: TreeConfig,
-    ) -> None:
-        super().__init__(name, kinematics, motion, gripper, tree)
-        self.place_position_m = tree.place_position_m
-        self.place_spread_m = tree.place_spread_m
-        self.opening = False
-        self.let_go = False  # the pads let go while the fingers opened
+    opening = False
+    let_go = False  # the pads let go while the fingers opened
 
     def make(self) -> JointTrajectory | str | None:
         self.opening = False
@@ -458,7 +448,9 @@ class Place(Lift):
         q = self.q_now()
         _, yaw = self.solver.fk(q)
         releases = self.get(keys.MOTION_RELEASES, 0)
-        target = core_motion.release_point_m(self.place_position_m, self.place_spread_m, releases)
+        tree = self.tree_cfg
+        assert tree is not None, "a pick segment is built with the tree config"
+        target = core_motion.release_point_m(tree.place_position_m, tree.place_spread_m, releases)
         mp = core_motion.plan_place(self.solver, q, target, yaw, self.motion_cfg)
         if not mp.ok or mp.trajectory is None:
             return f"no path to the bin: {mp.reason}"

@@ -107,15 +107,10 @@ def test_without_a_fall_less_area_in_as_many_contours_is_a_loss():
 ROLLING = [("box", (1000 + 12 * k, 1000), (40, 40), 0.0) for k in range(40)]  # 12 px a frame
 
 
-def test_while_an_object_still_rolls_the_count_waits_for_the_belt_to_come_to_rest():
-    # All three seen, the third moving 12 px a frame (a ball knocked rolling): not yet all
-    # there; it stops, and three frames alike say so. Had it rolled off, the count would see it.
-    cfg = CellConfig().with_section("consistency", required_count=1, max_frames=5)
-    still = [A, B_APART, ("box", (1000, 1000), (40, 40), 0.0)]
-    frames = [belt_frame(cfg, still)]
-    frames += [belt_frame(cfg, [A, B_APART, r]) for r in ROLLING[:8]]
-    frames += [belt_frame(cfg, [A, B_APART, ROLLING[7]])]
-    camera = MockCamera(frames, repeat_last=True)
+def count_over(cfg, frames, period_s=1 / 30, repeat_last=True, max_ticks=30):
+    """Confirm a grasp on the first frame, then count the objects on the others, one a tick
+    ``period_s`` of the cell's clock apart, until the count ends; (the node, its statuses)."""
+    camera = MockCamera(frames, repeat_last=repeat_last)
     clock = ManualClock()
     confirm = ConsistencyCheck("Confirm", Perceive("Perceive", cfg.tree), cfg.consistency)
     check = CheckNothingLost("Nothing lost?", cfg.tree, cfg.consistency)
@@ -124,11 +119,23 @@ def test_while_an_object_still_rolls_the_count_waits_for_the_belt_to_come_to_res
     setup_tree(check, cell=mock_cell(camera=camera, clock=clock), **services)
     assert tick(confirm) == Status.SUCCESS
     statuses = []
-    for _ in range(30):
+    for _ in range(max_ticks):
         statuses.append(tick(check))
-        clock.advance(1 / 30)
+        clock.advance(period_s)
         if statuses[-1] != Status.RUNNING:
             break
+    return check, statuses
+
+
+def test_while_an_object_still_rolls_the_count_waits_for_the_belt_to_come_to_rest():
+    # All three seen, the third moving 12 px a frame (a ball knocked rolling): not yet all
+    # there; it stops, and REST_FRAMES frames alike say so. Had it rolled off, the count would
+    # see it.
+    cfg = CellConfig().with_section("consistency", required_count=1, max_frames=5)
+    frames = [belt_frame(cfg, [A, B_APART, ("box", (1000, 1000), (40, 40), 0.0)])]
+    frames += [belt_frame(cfg, [A, B_APART, r]) for r in ROLLING[:8]]
+    frames += [belt_frame(cfg, [A, B_APART, ROLLING[7]])]
+    check, statuses = count_over(cfg, frames)
     # 8 moving frames (past max_frames = 5: all seen, so it waits), then REST_FRAMES alike
     # (the last moving frame is the first of them)
     assert statuses == [Status.RUNNING] * (8 + REST_FRAMES - 2) + [Status.SUCCESS]
@@ -140,20 +147,7 @@ def test_objects_that_never_come_to_rest_are_all_there_after_the_wait():
     cfg = cfg.with_section("tree", belt_rest_max_s=0.2)
     frames = [belt_frame(cfg, [A, B_APART, ROLLING[0]])]
     frames += [belt_frame(cfg, [A, B_APART, r]) for r in ROLLING]
-    camera = MockCamera(frames)
-    clock = ManualClock()
-    confirm = ConsistencyCheck("Confirm", Perceive("Perceive", cfg.tree), cfg.consistency)
-    check = CheckNothingLost("Nothing lost?", cfg.tree, cfg.consistency)
-    services = planning_services(cfg)
-    setup_tree(confirm, cell=mock_cell(camera=camera, clock=clock), **services)
-    setup_tree(check, cell=mock_cell(camera=camera, clock=clock), **services)
-    assert tick(confirm) == Status.SUCCESS
-    statuses = []
-    for _ in range(20):
-        statuses.append(tick(check))
-        clock.advance(0.05)
-        if statuses[-1] != Status.RUNNING:
-            break
+    check, statuses = count_over(cfg, frames, period_s=0.05, repeat_last=False)
     assert statuses[-1] == Status.SUCCESS and len(statuses) == 5  # 0.2 s of 0.05 s frames
     assert check.feedback_message.endswith("(not at rest after 0.2 s)")
 
@@ -165,20 +159,7 @@ def test_a_ball_that_rolls_off_the_belt_after_the_count_began_is_lost():
     frames = [belt_frame(cfg, [A, B_APART, ROLLING[0]])]
     frames += [belt_frame(cfg, [A, B_APART, r]) for r in ROLLING[:4]]
     frames += [belt_frame(cfg, [A, B_APART])]
-    camera = MockCamera(frames, repeat_last=True)
-    clock = ManualClock()
-    confirm = ConsistencyCheck("Confirm", Perceive("Perceive", cfg.tree), cfg.consistency)
-    check = CheckNothingLost("Nothing lost?", cfg.tree, cfg.consistency)
-    services = planning_services(cfg)
-    setup_tree(confirm, cell=mock_cell(camera=camera, clock=clock), **services)
-    setup_tree(check, cell=mock_cell(camera=camera, clock=clock), **services)
-    assert tick(confirm) == Status.SUCCESS
-    statuses = []
-    for _ in range(30):
-        statuses.append(tick(check))
-        clock.advance(1 / 30)
-        if statuses[-1] != Status.RUNNING:
-            break
+    _, statuses = count_over(cfg, frames)
     assert statuses[-1] == Status.FAILURE
     assert BB.storage[keys.OUTCOME_CAUSE] == "dropped"
 
