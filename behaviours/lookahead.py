@@ -24,7 +24,7 @@ from bt_grasp import consistency
 from bt_grasp.attempts import DropZones
 from bt_grasp.behaviours import keys
 from bt_grasp.behaviours.base import CellBehaviour, CellMixin
-from bt_grasp.behaviours.perception import grasp_observation
+from bt_grasp.behaviours.perception import CONFIRM_WRITES, confirm_plan, grasp_observation
 from bt_grasp.config import ConsistencyConfig, TreeConfig
 from bt_grasp.occlusion import arm_clear_of_belt
 from bt_grasp.scene import ScenePlan, ScenePlanner
@@ -119,34 +119,24 @@ class SeenAheadOr(CellMixin, py_trees.decorators.Decorator):
     """
 
     READS = (keys.GRASP_AHEAD, keys.OUTCOME_STARTED)
-    WRITES = (
-        keys.GRASP_AHEAD,
-        keys.PERCEPTION_SCENE,
-        keys.GRASP_CONFIRMED,
-        keys.GRASP_INDEX,
-        keys.GRASP_CURRENT,
-    )
+    WRITES = (keys.GRASP_AHEAD, keys.PERCEPTION_SCENE) + CONFIRM_WRITES
 
     def __init__(self, name: str, child: py_trees.behaviour.Behaviour, take: bool = False) -> None:
         py_trees.decorators.Decorator.__init__(self, name=name, child=child)
         self._init_cell()
         self.take = take
-        self.skipping = False
+        self.ahead: SeenAhead | None = None  # decided when the decorator starts
 
     def tick(self) -> Iterator[py_trees.behaviour.Behaviour]:
         if self.status != Status.RUNNING:
-            self.skipping = usable_ahead(self) is not None
-        if not self.skipping:
+            self.ahead = usable_ahead(self)
+        if self.ahead is None:
             yield from super().tick()
             return
         if self.take:
-            ahead = usable_ahead(self)
-            assert ahead is not None
             self.set(keys.GRASP_AHEAD, None)
-            self.set(keys.PERCEPTION_SCENE, ahead.scene)
-            self.set(keys.GRASP_CONFIRMED, ahead.scene)
-            self.set(keys.GRASP_INDEX, 0)
-            self.set(keys.GRASP_CURRENT, ahead.scene.robot)
+            self.set(keys.PERCEPTION_SCENE, self.ahead.scene)
+            confirm_plan(self, self.ahead.scene)
             self.feedback_message = "the grasp confirmed during the last carry"
         else:
             self.feedback_message = "a grasp was confirmed during the last carry: straight on"

@@ -283,13 +283,12 @@ class MoveVertical(_ArmMotion):
         self.kinematics_cfg = kinematics
         self.gripper_cfg = gripper
         self.tree_cfg = tree
-        self.replan_tolerance_rad = 0.0 if tree is None else tree.replan_tolerance_rad
 
     def make(self) -> JointTrajectory | str | None:
         q = self.q_now()
-        if self.SEGMENT is not None:
+        if self.SEGMENT is not None and self.tree_cfg is not None:  # (__init__ requires the tree)
             stored = stored_segment(self.get(keys.MOTION_PICK), self.SEGMENT)
-            if stored is not None and starts_at(stored, q, self.replan_tolerance_rad):
+            if stored is not None and starts_at(stored, q, self.tree_cfg.replan_tolerance_rad):
                 return stored
         # The segment starts exactly where the TCP is (x, y, yaw from the arm's reading):
         # after the approach that is above the grasp, after a back-off above the contact.
@@ -299,9 +298,7 @@ class MoveVertical(_ArmMotion):
         )
         if z_to is None:
             return None
-        # The lift raises the object in the fingers (the carry's scales); the other vertical
-        # moves are the empty gripper's by the object.
-        kind = "carry" if self.target == "lift" else "near"
+        kind = core_motion.vertical_kind(self.target)
         mp = core_motion.plan_vertical(
             self.solver, q, float(p[0]), float(p[1]), float(p[2]), z_to, yaw, self.motion_cfg, kind=kind
         )

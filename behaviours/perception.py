@@ -112,6 +112,17 @@ def grasp_observation(scene: ScenePlan | None) -> consistency.GraspObservation |
     )
 
 
+CONFIRM_WRITES = (keys.GRASP_CONFIRMED, keys.GRASP_INDEX, keys.GRASP_CURRENT)
+
+
+def confirm_plan(node: CellMixin, scene: ScenePlan) -> None:
+    """Make ``scene`` the attempt's confirmed plan, its best grasp the one tried first (the
+    node must declare :data:`CONFIRM_WRITES`)."""
+    node.set(keys.GRASP_CONFIRMED, scene)
+    node.set(keys.GRASP_INDEX, 0)
+    node.set(keys.GRASP_CURRENT, scene.robot)
+
+
 class ConsistencyCheck(CellMixin, py_trees.decorators.Decorator):
     """RUNNING until the same best grasp has come back ``consistency.required_count`` times.
 
@@ -122,7 +133,7 @@ class ConsistencyCheck(CellMixin, py_trees.decorators.Decorator):
     ``max_frames`` frames without a winner (cause "perception").
     """
 
-    WRITES = (keys.GRASP_CONFIRMED, keys.GRASP_INDEX, keys.GRASP_CURRENT)
+    WRITES = CONFIRM_WRITES
     READS = (keys.PERCEPTION_SCENE,)
     REPORTS_FAILURES = True
 
@@ -145,10 +156,7 @@ class ConsistencyCheck(CellMixin, py_trees.decorators.Decorator):
         self.state = consistency.update(self.state, observation, self.consistency_cfg)
         text = consistency.describe(self.state, self.consistency_cfg)
         if self.state.winner is not None and self.state.winner_latest is not None:
-            scene = self.state.winner_latest.payload
-            self.set(keys.GRASP_CONFIRMED, scene)
-            self.set(keys.GRASP_INDEX, 0)
-            self.set(keys.GRASP_CURRENT, scene.robot)
+            confirm_plan(self, self.state.winner_latest.payload)
             return self.ok(text)
         if self.state.exhausted:
             last = self.decorated.feedback_message

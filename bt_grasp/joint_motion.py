@@ -62,7 +62,7 @@ class JointLimits:
         kind: str = "free",
     ) -> JointLimits:
         """The published limits of ``arm_model`` (robot_model.ARM_LIMITS) times the config's
-        scales for a motion ``kind`` ("free" | "near": MotionConfig.scales); the position limits
+        scales for a motion ``kind`` (MotionConfig.scales: "free", "near" or "carry"); the position limits
         from the model (the default: no position check, when the caller has no model at hand)."""
         inf = np.full(7, np.inf)
         arm = ARM_LIMITS[arm_model]

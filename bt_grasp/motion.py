@@ -317,6 +317,13 @@ def pick_heights_m(kin: KinematicsConfig) -> tuple[float, float, float]:
 VERTICAL_TARGETS = ("grasp", "back_off", "clear", "lift")
 
 
+def vertical_kind(target: str) -> str:
+    """The kind of motion (MotionConfig.scales) of a vertical move to ``target``: the lift
+    raises the object in the fingers ("carry"); the others move the empty gripper by the
+    object ("near")."""
+    return "carry" if target == "lift" else "near"
+
+
 def vertical_goal_m(target: str, z_now_m: float, kin: KinematicsConfig, back_off_m: float) -> float | None:
     """TCP z (base frame) where a straight vertical move from ``z_now_m`` ends.
 
@@ -398,11 +405,15 @@ def plan_pick(
                 postures.append(turned)
         best = None
         for q_above in postures:
-            descend = plan_vertical(solver, q_above, x, y, z_above, z_grasp, yaw_try, mot, dt_s)
+            descend = plan_vertical(
+                solver, q_above, x, y, z_above, z_grasp, yaw_try, mot, dt_s, vertical_kind("grasp")
+            )
             if not descend.ok or descend.q_end is None:
                 failures.append((f"descend: {descend.reason}", descend.ik_reason))
                 continue
-            lift = plan_vertical(solver, descend.q_end, x, y, z_grasp, z_lift, yaw_try, mot, dt_s, "carry")
+            lift = plan_vertical(
+                solver, descend.q_end, x, y, z_grasp, z_lift, yaw_try, mot, dt_s, vertical_kind("lift")
+            )
             if not lift.ok:
                 failures.append((f"lift: {lift.reason}", lift.ik_reason))
                 continue
