@@ -12,6 +12,7 @@ BENCH_MODULES = (
     "sim",
     "ik",
     "plan",
+    "silhouettes",
     "tree",
     "motion",
     "view",
