@@ -51,6 +51,15 @@ THESIS_RESULTS = {
         "banana": 0.90,
     },
 }
+
+
+def thesis_reported(method: str) -> dict[str, float]:
+    """The thesis's reported figures a method is compared with: the thesis called its own
+    planner "novel", so both the project's ``novel`` and ``thesis`` (the thesis's planner
+    exactly) are set beside the thesis's own method, ``baseline`` beside its baseline."""
+    return THESIS_RESULTS["baseline" if method == "baseline" else "novel"]
+
+
 THESIS_STABILITY = {
     "accuracy": 0.7333,
     "precision": 0.75,

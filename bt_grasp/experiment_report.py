@@ -10,7 +10,7 @@ from collections import Counter
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from bt_grasp.experiment import TARGETS, THESIS_RESULTS
+from bt_grasp.experiment import TARGETS, thesis_reported
 
 
 def _pct(r: float | None) -> str:
@@ -85,7 +85,7 @@ def render_report(
     ]
     comparable = run["object_set"] == "simple"
     for m, s in methods.items():
-        th = THESIS_RESULTS[m]
+        th = thesis_reported(m)
         t_all = f"{_pct(th['overall'])} ({th['trials']})" if comparable else "-"
         t_no = f"{_pct(th['excluding_ik'])} ({th['trials_excluding_ik']})" if comparable else "-"
         lines.append(
@@ -119,7 +119,7 @@ def render_report(
                 lines.append(
                     "| thesis | "
                     + " | ".join(
-                        " / ".join(f"{m} {_pct(THESIS_RESULTS[m]['banana'])}" for m in methods)
+                        " / ".join(f"{m} {_pct(thesis_reported(m)['banana'])}" for m in methods)
                         if c == "banana"
                         else "-"
                         for c in cols

@@ -2,6 +2,7 @@
 
 import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -234,6 +235,18 @@ def test_experiment_command_writes_records_summary_charts_and_report(tmp_path, c
     assert "80% (100)" in report and "--seed 5" in report
     err = capsys.readouterr().err
     assert err.count("\n") == 80 + 2 and "[80/80] baseline soft_ball area 4 #2" in err
+
+
+def test_every_method_gets_its_report_beside_the_thesiss_own_method(tmp_path):
+    # --method all: the thesis's planner too, whose figures the thesis reported as its "novel"
+    # (the report once stopped on it with a KeyError after every trial had run).
+    fake = FakeCell()
+    args = _args(tmp_path, "--method", "all", "--objects", "simple", "--trials-per-area", "1")
+    assert exp_cli.run(args, run_trial=fake) == 0
+    report = (tmp_path / "out" / "report.md").read_text()
+    for m in ("novel", "thesis"):
+        assert re.search(rf"^\| {m} \| .* \| 80% \(100\) \| 92% \(87\) \|$", report, re.M), m
+    assert re.search(r"^\| baseline \| .* \| 73% \(100\) \| 86% \(85\) \|$", report, re.M)
 
 
 def test_experiment_refuses_to_replace_an_existing_run_unless_forced(tmp_path):

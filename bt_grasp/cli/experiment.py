@@ -42,7 +42,6 @@ from bt_grasp.config import CellConfig, load_config, parse_faults
 from bt_grasp.config.profile import command_profile
 from bt_grasp.errors import InputError
 from bt_grasp.experiment import (
-    THESIS_RESULTS,
     RunSpec,
     Trial,
     TrialOutcome,
@@ -54,6 +53,7 @@ from bt_grasp.experiment import (
     plan_trials,
     summarise,
     summarise_method,
+    thesis_reported,
 )
 from bt_grasp.experiment_report import render_report
 from bt_grasp.outputs import Output, add_force_argument, check_outputs, save_figure_atomic, write_text_atomic
@@ -280,7 +280,7 @@ def write_charts(summary: dict[str, Any], out_dir: Path) -> list[str]:
                         fontsize=8,
                     )
                 if comparable:
-                    ref = THESIS_RESULTS[m]["excluding_ik" if "excluding" in key else "overall"]
+                    ref = thesis_reported(m)["excluding_ik" if "excluding" in key else "overall"]
                     ax.axhline(
                         100 * ref,
                         color=METHOD_COLOURS.get(m),

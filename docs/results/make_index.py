@@ -9,7 +9,7 @@ import json
 import sys
 from pathlib import Path
 
-from bt_grasp.experiment import THESIS_RESULTS, THESIS_STABILITY
+from bt_grasp.experiment import THESIS_RESULTS, THESIS_STABILITY, thesis_reported
 from bt_grasp.experiment_report import target_check
 from bt_grasp.records import read_records
 from bt_grasp.stability import StabilityModel
@@ -37,7 +37,7 @@ def rates_table(doc, thesis: bool) -> list[str]:
             f" {pct(s['excluding_ik'])} ({s['trials_excluding_ik']} trials) |"
         )
         if thesis:
-            t = THESIS_RESULTS[m]
+            t = thesis_reported(m)
             row += f" {pct(t['overall'])} ({t['trials']}) | {pct(t['excluding_ik'])} ({t['trials_excluding_ik']}) |"
         lines.append(row)
     return lines
@@ -128,6 +128,33 @@ def main() -> int:
         out += ["## Complex objects ([complex/](complex/report.md))", ""]
         out += rates_table(complex_, thesis=False) + [""] + per_object_table(complex_)
         out += ["", f"Failures: {causes(complex_)}.", ""]
+    method_rows = []
+    for label, ours, theirs in (
+        ("simple", simple, load("simple_thesis")),
+        ("complex", complex_, load("complex_thesis")),
+    ):
+        if ours and theirs:
+            n, t = ours["methods"]["novel"], theirs["methods"]["thesis"]
+            objs = " / ".join(
+                f"{o} {pct(n['per_object'][o])} vs {pct(t['per_object'][o])}" for o in n["per_object"]
+            )
+            method_rows.append(
+                f"| {label} | {pct(n['overall'])} ({n['successes']}/{n['trials']}) |"
+                f" {pct(t['overall'])} ({t['successes']}/{t['trials']}) | {objs} |"
+            )
+    if method_rows:
+        out += [
+            "## The novel planner against the thesis's method, in the same cell"
+            " ([simple_thesis/](simple_thesis/report.md), [complex_thesis/](complex_thesis/report.md))",
+            "",
+            "`--method thesis` (the thesis's planner exactly, docs/method.md#optimal-grasp) on the same",
+            "seeded trials as the novel planner's runs above, no gate.",
+            "",
+            "| object set | novel | thesis's method | per object, novel vs thesis's method |",
+            "|---|---|---|---|",
+            *method_rows,
+            "",
+        ]
     checks = []
     for doc in (simple, complex_):
         if doc:

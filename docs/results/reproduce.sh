@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Rerun the thesis's experiment's reproduction into docs/results/ (15-25 minutes on 2 cores).
+# Rerun the thesis's experiment's reproduction into docs/results/ (25-30 minutes on 2 cores).
 # Every run is seeded; rerunning gives the same summary.json and report.md (only the records'
 # Unix time stamps differ). JOBS=N sets the worker processes (results do not depend on it).
 set -euo pipefail
@@ -10,7 +10,7 @@ J="--jobs ${JOBS:-2}"
 WB="--config $R/whole_belt.toml"
 CS="--config $R/clock_stopped.toml"  # bit-reproducible: the clock stops while the software computes
 # Only this script's own outputs are removed (records files are never overwritten otherwise).
-rm -rf "$R/simple" "$R/complex" "$R/simple_gripper_faults" "$R/simple_all_faults" \
+rm -rf "$R/simple" "$R/complex" "$R/simple_thesis" "$R/complex_thesis" "$R/simple_gripper_faults" "$R/simple_all_faults" \
        "$R/stability_data" "$R/stability" "$R/gate_off" "$R/gate_on"
 # The code the results come from (a modified working tree is noted).
 { git rev-parse --short HEAD; git status --porcelain --untracked-files=no -- bt_grasp behaviours drivers trees \
@@ -20,6 +20,9 @@ rm -rf "$R/simple" "$R/complex" "$R/simple_gripper_faults" "$R/simple_all_faults
 bt-grasp experiment $CS --method both --objects simple --trials-per-area 5 --seed 0 --no-gate $J --out $R/simple
 # 2. The complex set, both methods.
 bt-grasp experiment $CS --method both --objects complex --trials-per-area 5 --seed 0 --no-gate $J --out $R/complex
+# 2b. The thesis's own planner on the same trials (the novel planner against it, object set by set).
+bt-grasp experiment $CS --method thesis --objects simple --trials-per-area 5 --seed 0 --no-gate $J --out $R/simple_thesis
+bt-grasp experiment $CS --method thesis --objects complex --trials-per-area 5 --seed 0 --no-gate $J --out $R/complex_thesis
 # 3. The thesis's remaining failure mode injected: the gripper does not close 10% of the time.
 bt-grasp experiment $CS --method both --objects simple --trials-per-area 5 --seed 0 --no-gate $J \
     --faults gripper_no_close=0.1 --out $R/simple_gripper_faults
