@@ -157,6 +157,33 @@ def test_uncharged_a_tick_costs_exactly_the_period_whatever_it_computes(charge):
     assert clock.called("sleep") == [(PERIOD_S,)] and pacer.charged_s == 0.0
 
 
+class _ComputingTree:
+    """A tree whose tick takes ``compute_s`` of a clock that runs by itself (the wall clock)."""
+
+    def __init__(self, clock: ManualClock, compute_s: float) -> None:
+        self.clock, self.compute_s = clock, compute_s
+
+    def tick(self) -> None:
+        self.clock.advance(self.compute_s)
+
+
+def test_on_the_wall_clock_a_tick_sleeps_only_the_rest_of_its_period():
+    # The real cell's loop runs at its rate: a tick that computed 30% of the period sleeps
+    # the other 70%; one that computed longer than the period does not sleep at all.
+    clock = ManualClock()
+    pacer = TickPacer(clock, PERIOD_S, CHARGE_WALL)
+    pacer.tick(_ComputingTree(clock, 0.3 * PERIOD_S))
+    pacer.wait(running=True)
+    assert clock.called("sleep") == [(pytest.approx(0.7 * PERIOD_S),)]
+    assert clock.now_s() == pytest.approx(PERIOD_S)
+    pacer.tick(_ComputingTree(clock, 1.5 * PERIOD_S))
+    pacer.wait(running=True)
+    assert len(clock.called("sleep")) == 1 and clock.now_s() == pytest.approx(2.5 * PERIOD_S)
+    pacer.tick(_ComputingTree(clock, 0.1 * PERIOD_S))
+    pacer.wait(running=False)  # nothing after an attempt's last tick
+    assert len(clock.called("sleep")) == 1 and pacer.charged_s == 0.0
+
+
 def test_a_cell_without_a_simulator_charges_nothing_its_clock_runs_by_itself():
     # The real cell's wall clock already ran while the software computed: nothing on top.
     pacer = pacer_for(ManualClock(), PERIOD_S, None)

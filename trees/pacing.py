@@ -3,7 +3,10 @@ compute when the simulated cell charges it.
 
 The runner ticks the tree, then lets the cell run until the next tick (``clock.sleep``). On
 the real cell the clock is the wall clock: it runs while the software computes, so compute
-costs cell time by nature and the runner adds nothing (:data:`CHARGE_WALL`). The simulated
+costs cell time by nature and the runner adds nothing (:data:`CHARGE_WALL`); it sleeps only
+what is left of the period since the tick began, so the tree ticks at its rate and a tick costs
+``max(period, compute)`` there too (a fixed-rate loop; sleeping a whole period after each
+tick made it period plus compute, and slowed the guard's checks by the compute). The simulated
 cell's clock is physics time, which stops while the software computes; with
 ``[sim] compute_charge = "measured"`` (the realistic profile) each tick is timed and the
 physics advanced by that time before the rest of the period, so the world keeps going while the
@@ -64,6 +67,7 @@ class TickPacer:
         self._tick_s = 0.0  # the last tick's compute
         self._pending_s = 0.0  # of it, what no command inside the tick has charged yet
         self._since_s = (0.0, 0.0)  # (perf_counter, simulator_s) when compute was last charged
+        self._started_s = 0.0  # the clock when the last tick began (wall: the rest is slept)
 
     @property
     def measured(self) -> bool:
@@ -71,6 +75,7 @@ class TickPacer:
 
     def tick(self, tree: Any) -> None:
         if not self.measured:
+            self._started_s = self.clock.now_s()
             tree.tick()
             return
         self._tick_s = 0.0
@@ -103,8 +108,16 @@ class TickPacer:
         (``SimWorld.step_for``), so over a session the physics runs what was charged to within
         one timestep."""
         if not self.measured:
-            if running:
-                self.clock.sleep(self.period_s)
+            if not running:
+                return
+            if self.charge == CHARGE_WALL:
+                # What is left of the period: the clock ran through the tick. A clock that
+                # stands still while the software computes (a test's) sleeps the whole period.
+                rest = self.period_s - (self.clock.now_s() - self._started_s)
+                if rest > 0.0:
+                    self.clock.sleep(rest)
+                return
+            self.clock.sleep(self.period_s)
             return
         compute, pending = self._tick_s, self._pending_s
         self._tick_s = self._pending_s = 0.0
