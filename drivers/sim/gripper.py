@@ -12,8 +12,11 @@ from bt_grasp.drivers.sim.world import SimWorld
 from bt_grasp.errors import DriverError
 
 _WHO = "SimGripper"
-# A finger "still": slower than this (m/s).
-FINGER_STILL_M_S = 2e-3
+# The fingers "still": their opening changing slower than this (m/s), each closing at 2 mm/s.
+# Judged on the opening, as a gripper's firmware judges it from its width encoder: the
+# outstretched arm's last vibration moves both fingers together on their slides (each 1-3
+# mm/s, the opening unchanged), which is not the close still going on.
+OPENING_STILL_M_S = 4e-3
 
 
 class SimGripper:
@@ -163,7 +166,7 @@ class SimGripper:
         the object first (docs/sim_physics.md#the-gripper)."""
         w = self._world
         # The taxels are read (every physics step of a close) only once the fingers are still.
-        still = np.max(np.abs(w.finger_dq())) <= FINGER_STILL_M_S
+        still = self._opening_still()
         if not (still and float(np.min(self.state().pad_forces_n())) > w.cfg.gripper.contact_threshold_n):
             self._contact_since = -1.0
             return
@@ -173,6 +176,9 @@ class SimGripper:
             self._set = self._goal
             self._still_since = self._contact_since
             self._closing = False
+
+    def _opening_still(self) -> bool:
+        return abs(float(np.sum(self._world.finger_dq()))) <= OPENING_STILL_M_S
 
     def _hold_here(self) -> None:
         half = float(np.mean(self._world.finger_q()))
@@ -187,6 +193,6 @@ class SimGripper:
             self._set = self._goal if abs(delta) <= step else self._set + math.copysign(step, delta)
             self._still_since = now
         elif self._status is MotionStatus.RUNNING:
-            if np.max(np.abs(self._world.finger_dq())) > FINGER_STILL_M_S:
+            if not self._opening_still():
                 self._still_since = now
         self._world.set_finger_target(self._set)
