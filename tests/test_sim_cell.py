@@ -462,6 +462,23 @@ def test_a_camera_without_a_rate_delivers_at_once():
         c.disconnect()
 
 
+@pytest.mark.parametrize("together", [True, False])
+def test_a_close_is_judged_still_by_its_opening_not_by_each_finger(cell, monkeypatch, together):
+    # The outstretched arm's last vibration moves both fingers along their slides together:
+    # each finger's coordinate (its distance from the TCP plane) changes, one up and one down,
+    # the opening does not. The close on nothing still ends, as a width encoder judges it;
+    # the same speeds opening and closing the fingers are a close still going on.
+    v = 2.5e-3  # m/s: above a finger's 2 mm/s, the opening's rate twice that when not together
+    world = cell.gripper._world
+    real = world.finger_dq
+    monkeypatch.setattr(world, "finger_dq", lambda: real() + (np.array([v, -v]) if together else v))
+    cell.gripper.close(cell.cfg.gripper.close_force_n)
+    status = run_until_done(cell.gripper.poll, cell.clock)
+    assert status is (MotionStatus.SUCCEEDED if together else MotionStatus.FAILED)
+    if not together:
+        assert "timeout" in cell.gripper.state().fault
+
+
 def test_a_close_on_an_object_ends_on_contact_and_holds_the_grip_force(cell, ik):
     # The close ends once both pads read contact with the fingers still, long before the set
     # point would have ramped through the object to zero width; the servo then holds the force.
