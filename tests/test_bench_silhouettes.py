@@ -172,3 +172,10 @@ def test_an_existing_sheet_is_kept_without_force(capsys, tmp_path: Path):
     assert sil.run(_args(poses=0)) == 2
     assert sil.run(_args(glyphs="key,teapot")) == 2
     assert "--glyphs: not annotated: teapot" in capsys.readouterr().err
+
+
+def test_a_glyph_too_large_for_the_belt_in_any_pose_is_refused_by_name():
+    square = np.ones((sil.CANVAS_PX, sil.CANVAS_PX), np.uint8)  # 200 px tall whichever way it turns
+    assert sil.pose_angles(1, square, "slab", seed=0) == [0.0]  # upright is as the table has it
+    with pytest.raises(InputError, match="glyph slab: no pose on the belt"):
+        sil.pose_angles(2, square, "slab", seed=0)

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import functools
 import io
 import json
 import math
@@ -58,6 +59,7 @@ CLOSING_PX = 7
 OPENING_MARGIN_PX = 8.0  # each finger's opening beyond its contact, in the metric's rectangles
 STRIP_STEP_PX = 8.0
 MAX_POSE_HEIGHT_PX = 140  # a rotated glyph must lie on the 166 px belt with room to spare
+MAX_POSE_DRAWS = 1000
 METHODS_COMPARED = (METHOD_NOVEL, METHOD_THESIS, METHOD_BASELINE)
 ANNOTATIONS = "silhouette_grasps.csv"
 SPLITS = ("dev", "held-out")
@@ -169,10 +171,15 @@ def planned_rectangle(g: Grasp, height_px: float) -> GraspRectangle:
     return GraspRectangle((float(c[0]), float(c[1])), math.atan2(d[1], d[0]), length, height_px)
 
 
+@functools.cache
+def _bundled_names() -> tuple[str, ...]:
+    return tuple(sorted(bundled_sections()))
+
+
 def split_of(name: str) -> str:
     """Alternate glyphs in the table's name order: "dev" ones may be looked at while improving
     a planner, "held-out" ones only measured."""
-    return "dev" if sorted(bundled_sections()).index(name) % 2 == 0 else "held-out"
+    return "dev" if _bundled_names().index(name) % 2 == 0 else "held-out"
 
 
 def pose_angles(count: int, mask: np.ndarray, name: str, seed: int) -> list[float]:
@@ -180,12 +187,16 @@ def pose_angles(count: int, mask: np.ndarray, name: str, seed: int) -> list[floa
     generator seeded by ``seed`` and the glyph's name (the same whatever else is run)."""
     rng = np.random.default_rng([seed, zlib.crc32(name.encode())])
     angles = [0.0]
-    while len(angles) < count:
+    for _ in range(MAX_POSE_DRAWS):
+        if len(angles) == count:
+            return angles
         angle = float(rng.uniform(0.0, 360.0))
         rotated = cv2.warpAffine(mask, _rotation(angle), (CANVAS_PX, CANVAS_PX), flags=cv2.INTER_NEAREST)
         ys = np.nonzero(rotated.any(axis=1))[0]
         if ys.size and ys[-1] - ys[0] + 1 <= MAX_POSE_HEIGHT_PX:
             angles.append(angle)
+    if len(angles) < count:
+        raise InputError(f"glyph {name}: no pose on the belt in {MAX_POSE_DRAWS} draws (too large)")
     return angles
 
 
