@@ -179,3 +179,22 @@ def test_a_glyph_too_large_for_the_belt_in_any_pose_is_refused_by_name():
     assert sil.pose_angles(1, square, "slab", seed=0) == [0.0]  # upright is as the table has it
     with pytest.raises(InputError, match="glyph slab: no pose on the belt"):
         sil.pose_angles(2, square, "slab", seed=0)
+
+
+@needs_font
+def test_a_reader_that_stops_early_gets_no_traceback():
+    # `python -m bt_grasp.bench silhouettes | head -1`: the pipe closes under the printing.
+    import subprocess
+    import sys
+
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "bt_grasp.bench", "silhouettes", "--poses", "5"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
+    assert proc.stdout is not None and proc.stderr is not None
+    proc.stdout.readline()
+    proc.stdout.close()
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=120) == 1
+    assert "Traceback" not in err

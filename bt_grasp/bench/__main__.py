@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 # Benchmark modules of this package.
@@ -28,7 +29,13 @@ def main(argv: list[str] | None = None) -> int:
     for name in BENCH_MODULES:
         importlib.import_module(f"bt_grasp.bench.{name}").add_parser(sub)
     args = parser.parse_args(argv)
-    return int(args.func(args) or 0)
+    try:
+        return int(args.func(args) or 0)
+    except BrokenPipeError:
+        # stdout went away (`python -m bt_grasp.bench silhouettes | head`), as the CLI does:
+        # stdout to devnull so the interpreter's final flush does not raise again.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
 
 
 if __name__ == "__main__":
