@@ -183,17 +183,17 @@ def test_a_glyph_too_large_for_the_belt_in_any_pose_is_refused_by_name():
 
 @needs_font
 def test_a_reader_that_stops_early_gets_no_traceback():
-    # `python -m bt_grasp.bench silhouettes | head -1`: the pipe closes under the printing.
+    # `python -m bt_grasp.bench silhouettes | head -0`: the reader has gone before the first
+    # line (closed at once; the benchmark computes for a second before it prints).
     import subprocess
     import sys
 
     proc = subprocess.Popen(
-        [sys.executable, "-m", "bt_grasp.bench", "silhouettes", "--poses", "5"],
+        [sys.executable, "-m", "bt_grasp.bench", "silhouettes", "--poses", "1"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
     )
     assert proc.stdout is not None and proc.stderr is not None
-    proc.stdout.readline()
     proc.stdout.close()
     err = proc.stderr.read().decode()
     assert proc.wait(timeout=120) == 1
