@@ -137,8 +137,9 @@ def test_novel_chooses_better_than_the_thesis_on_both_halves():
     scenes = sil.build_scenes(sil.bundled_sections(), poses=1, seed=0, cfg=cfg)
     for split in sil.SPLITS:
         part = [s for s in scenes if s.split == split]
-        novel = sum(sil.judge(s, METHOD_NOVEL, cfg).correct for s in part)
-        thesis = sum(sil.judge(s, METHOD_THESIS, cfg).correct for s in part)
+        judged = [sil.judge(s, cfg) for s in part]
+        novel = sum(j[METHOD_NOVEL].correct for j in judged)
+        thesis = sum(j[METHOD_THESIS].correct for j in judged)
         assert novel > thesis, split
 
 
@@ -168,7 +169,9 @@ def test_an_existing_sheet_is_kept_without_force(capsys, tmp_path: Path):
     sheet.write_bytes(b"mine")
     assert sil.run(_args(sheet=sheet)) == 2
     assert sheet.read_bytes() == b"mine"
-    assert "exists (use --force" in capsys.readouterr().err
+    assert "already exists (use --force" in capsys.readouterr().err
+    assert sil.run(_args(sheet=tmp_path / "no" / "sheet.png")) == 2  # checked before the work
+    assert "no such folder" in capsys.readouterr().err
     assert sil.run(_args(poses=0)) == 2
     assert sil.run(_args(glyphs="key,teapot")) == 2
     assert "--glyphs: not annotated: teapot" in capsys.readouterr().err

@@ -46,8 +46,10 @@ from bt_grasp.config import CellConfig
 from bt_grasp.datatypes import Grasp
 from bt_grasp.errors import BtGraspError, InputError
 from bt_grasp.inputs import read_input_text
+from bt_grasp.outputs import Output, check_outputs, write_bytes_atomic
+from bt_grasp.perception import detect
 from bt_grasp.rectangle_metric import GraspRectangle, is_correct
-from bt_grasp.scene import plan_scene
+from bt_grasp.scene import plan_object
 from bt_grasp.testing_scenes import OBJECT_GREY, belt_centre, blank_frame
 from bt_grasp.vocabulary import METHOD_BASELINE, METHOD_NOVEL, METHOD_THESIS
 
@@ -205,6 +207,12 @@ def _rotation(angle_deg: float) -> np.ndarray:
     return cv2.getRotationMatrix2D(c, angle_deg, 1.0)
 
 
+def canvas_origin_px(cfg: CellConfig) -> tuple[int, int]:
+    """Where a glyph's canvas lies in the frame (its top-left pixel): centred on the belt."""
+    cu, cv = belt_centre(roi_px=cfg.perception.roi_px)
+    return int(cu - CANVAS_PX / 2), int(cv - CANVAS_PX / 2)
+
+
 def build_scenes(sections: dict[str, list[Section]], poses: int, seed: int, cfg: CellConfig) -> list[Scene]:
     """Every annotated glyph in every pose, alone on the belt of a full frame."""
     from PIL import ImageFont
@@ -219,16 +227,13 @@ def build_scenes(sections: dict[str, list[Section]], poses: int, seed: int, cfg:
     font = ImageFont.truetype(str(FONT_PATH), FONT_SIZE_PX)
     masks = {name: glyph_mask(font, codes[name]) for name in sections}
     p = cfg.perception
-    roi = p.roi_px
-    cu, cv = belt_centre(roi_px=roi)
-    origin = np.array([cu - CANVAS_PX / 2, cv - CANVAS_PX / 2])
+    u0, v0 = canvas_origin_px(cfg)
     scenes = []
     for name, mask in masks.items():
         for angle in pose_angles(poses, mask, name, seed):
             rot = _rotation(angle)
             rotated = cv2.warpAffine(mask, rot, (CANVAS_PX, CANVAS_PX), flags=cv2.INTER_NEAREST)
             frame = blank_frame((p.frame_height_px, p.frame_width_px))
-            u0, v0 = int(origin[0]), int(origin[1])
             frame[v0 : v0 + CANVAS_PX, u0 : u0 + CANVAS_PX][rotated > 0] = OBJECT_GREY
             to_frame = rot.copy()
             to_frame[:, 2] += (u0, v0)
@@ -248,14 +253,22 @@ class Outcome:
     reason: str
 
 
-def judge(scene: Scene, method: str, cfg: CellConfig) -> Outcome:
-    plan = plan_scene(scene.image, cfg, method).plan
+def judge(scene: Scene, cfg: CellConfig, methods: tuple[str, ...] = METHODS_COMPARED) -> dict[str, Outcome]:
+    """Each method's choice on the scene against its annotations (the frame detected once)."""
+    perception = detect(scene.image, cfg.perception)
+    target = perception.target()
     h = cfg.grasp.pad_length_px
-    if plan is None or plan.best is None:
-        return Outcome(method, None, False, False, plan.reason if plan is not None else "no object found")
-    correct = is_correct(planned_rectangle(plan.best, h), scene.annotated)
-    any_ok = correct or any(is_correct(planned_rectangle(g, h), scene.annotated) for g in plan.candidates)
-    return Outcome(method, plan.best, correct, any_ok, "")
+    out = {}
+    for method in methods:
+        plan = None if target is None else plan_object(target, perception, cfg, method)
+        if plan is None or plan.best is None:
+            reason = plan.reason if plan is not None else "no object found"
+            out[method] = Outcome(method, None, False, False, reason)
+            continue
+        correct = is_correct(planned_rectangle(plan.best, h), scene.annotated)
+        any_ok = correct or any(is_correct(planned_rectangle(g, h), scene.annotated) for g in plan.candidates)
+        out[method] = Outcome(method, plan.best, correct, any_ok, "")
+    return out
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -280,8 +293,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         if args.poses < 1:
             raise InputError(f"--poses: must be >= 1, got {args.poses}")
-        if args.sheet is not None and args.sheet.exists() and not args.force:
-            raise InputError(f"{args.sheet}: exists (use --force to overwrite)")
+        if args.sheet is not None:
+            check_outputs([Output(args.sheet, "--sheet")], force=args.force)
         cfg = CellConfig()
         sections = bundled_sections(args.passes)
         if args.glyphs:
@@ -291,7 +304,9 @@ def run(args: argparse.Namespace) -> int:
                 raise InputError(f"--glyphs: not annotated: {', '.join(unknown)} (see {ANNOTATIONS})")
             sections = {g: sections[g] for g in wanted}
         scenes = build_scenes(sections, args.poses, args.seed, cfg)
-        results = [{m: judge(s, m, cfg) for m in METHODS_COMPARED} for s in scenes]
+        results = [judge(s, cfg) for s in scenes]
+        if args.sheet is not None:
+            draw_sheet(scenes, results, cfg, args.sheet)
     except BtGraspError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -320,8 +335,6 @@ def run(args: argparse.Namespace) -> int:
         for s, r in zip(scenes, results)
         if not r[METHOD_NOVEL].correct
     ]
-    if args.sheet is not None:
-        draw_sheet(scenes, results, cfg, args.sheet)
     glyphs = len({s.name for s in scenes})
     if args.json:
         print(
@@ -367,9 +380,7 @@ def draw_sheet(scenes: list[Scene], results: list[dict[str, Outcome]], cfg: Cell
     cell = CANVAS_PX
     rows = (len(scenes) + cols - 1) // cols
     sheet = np.full((rows * cell, cols * cell, 3), 255, np.uint8)
-    p = cfg.perception
-    cu, cv = belt_centre(roi_px=p.roi_px)
-    u0, v0 = int(cu - CANVAS_PX / 2), int(cv - CANVAS_PX / 2)
+    u0, v0 = canvas_origin_px(cfg)
     for i, (scene, res) in enumerate(zip(scenes, results)):
         crop = scene.image[v0 : v0 + cell, u0 : u0 + cell]
         tile = np.where(crop[..., None] > 0, np.uint8(170), np.uint8(255)).repeat(3, axis=2)
@@ -393,5 +404,7 @@ def draw_sheet(scenes: list[Scene], results: list[dict[str, Outcome]], cfg: Cell
         r0, c0 = (i // cols) * cell, (i % cols) * cell
         sheet[r0 : r0 + cell, c0 : c0 + cell] = tile
         cv2.rectangle(sheet, (c0, r0), (c0 + cell - 1, r0 + cell - 1), (0, 0, 0), 1)
-    if not cv2.imwrite(str(path), sheet):
-        raise InputError(f"{path}: cannot write the sheet")
+    ok, png = cv2.imencode(".png", sheet)
+    if not ok:
+        raise InputError(f"{path}: cannot encode the sheet as PNG")
+    write_bytes_atomic(path, png.tobytes(), "--sheet")
