@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import os
 import sys
+
+from bt_grasp.cli import stdout_gone
 
 # Benchmark modules of this package.
 BENCH_MODULES = (
@@ -31,11 +32,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except BrokenPipeError:
-        # stdout went away (`python -m bt_grasp.bench silhouettes | head`), as the CLI does:
-        # stdout to devnull so the interpreter's final flush does not raise again.
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return 1
+    except BrokenPipeError:  # `python -m bt_grasp.bench silhouettes | head`
+        return stdout_gone()
 
 
 if __name__ == "__main__":

@@ -116,10 +116,15 @@ def _run(args: argparse.Namespace) -> int:
         print(f"bt-grasp {args.command}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     except BrokenPipeError:
-        # stdout went away (`bt-grasp reach --json | head`): not an error of ours. Point stdout
-        # at devnull so the interpreter's final flush does not raise a second time.
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return 1
+        return stdout_gone()
+
+
+def stdout_gone() -> int:
+    """The exit status after stdout went away (`bt-grasp reach --json | head`): not an error
+    of ours. Points stdout at devnull so the interpreter's final flush does not raise a second
+    time (also for ``python -m bt_grasp.bench``)."""
+    os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    return 1
 
 
 def console_main() -> None:
