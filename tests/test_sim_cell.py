@@ -387,6 +387,25 @@ def test_slip_drops_the_object_during_transport(ik):
     c.disconnect()
 
 
+def test_an_open_after_a_grasp_starts_from_where_the_fingers_hold_the_object(cell, ik):
+    # A gripper's firmware plans the move from the width it measures: the fingers part from the
+    # object at once and are open 3 cm wider after 3 cm / speed, not after the set point (inside
+    # the object since the close) has ramped out to the object's surface first.
+    truth = cell.spawn([("wood_block", 3)], seed=11)[0]
+    closed, _ = pick(cell, ik, truth, lift=False)
+    g, sim = cell.cfg.gripper, cell.cfg.sim
+    t0 = cell.clock.now_s()
+    cell.gripper.open(closed.width_m + 0.03)
+    cell.clock.sleep(0.05)
+    assert float(np.max(cell.gripper.state().pad_forces_n())) < g.contact_threshold_n  # let go
+    run_until_done(cell.gripper.poll, cell.clock)
+    took = cell.clock.now_s() - t0
+    travel_s = 0.03 / sim.finger_speed_m_s
+    # (From the set point at zero width it took another width / speed: 0.84 s for this block.)
+    assert took < travel_s + sim.finger_settle_s + 0.1
+    assert cell.gripper.state().width_m == pytest.approx(closed.width_m + 0.03, abs=1e-3)
+
+
 def test_a_released_object_lands_in_the_bin(cell, ik):
     truth = cell.spawn([("tennis_ball", 2)], seed=4)[0]
     pick(cell, ik, truth)

@@ -84,6 +84,12 @@ class SimGripper:
         w.end_slips()
         w.set_finger_force_limit(w.cfg.gripper.close_force_n)
         w.set_noslip(False)
+        # The move starts where the fingers are, as a gripper's firmware plans it from its width
+        # encoder: after a close on an object the set point lies inside the object (the close's
+        # goal, where the saturated servo presses from), and ramping it out from there would
+        # press on at the grip force for width / speed seconds (0.8 s for an 80 mm object)
+        # before the fingers moved at all.
+        self._set = max(self._set, float(np.mean(w.finger_q())))
         self._begin(target / 2.0)
         self._closing = False
 
