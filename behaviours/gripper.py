@@ -64,6 +64,18 @@ class _GripperMotion(CellBehaviour):
         self.started = False
 
 
+def preshape_width_m(grasp: Any, g: GripperConfig) -> float:
+    """The fingers' opening before a close on ``grasp`` (a RobotGrasp, or None: fully open):
+    its planned opening, or its width plus ``preshape_margin_m`` each side; never wider than
+    fully open."""
+    if grasp is None:
+        return g.max_opening_m
+    opening = grasp.opening_m
+    if opening is None:
+        opening = float(grasp.width_m) + 2.0 * g.preshape_margin_m
+    return min(g.max_opening_m, float(opening))
+
+
 class OpenGripper(_GripperMotion):
     """Open the fingers fully (``gripper.max_opening_m``), or with ``preshape`` to the current
     grasp's planned opening (``opening_m``: the room the planner verified beside each contact),
@@ -80,14 +92,9 @@ class OpenGripper(_GripperMotion):
         self.preshape = preshape
 
     def width_m(self) -> float:
-        g = self.gripper_cfg
-        grasp = self.get(keys.GRASP_CURRENT) if self.preshape else None
-        if grasp is None:
-            return g.max_opening_m
-        opening = grasp.opening_m
-        if opening is None:
-            opening = float(grasp.width_m) + 2.0 * g.preshape_margin_m
-        return min(g.max_opening_m, float(opening))
+        if not self.preshape:
+            return self.gripper_cfg.max_opening_m
+        return preshape_width_m(self.get(keys.GRASP_CURRENT), self.gripper_cfg)
 
     def start(self) -> None:
         self.set(keys.GRIPPER_HELD_WIDTH, None)

@@ -25,7 +25,7 @@ from bt_grasp.behaviours.base import (
     CAUSE_SLIP,
     CellBehaviour,
 )
-from bt_grasp.behaviours.gripper import describe_forces, pad_forces
+from bt_grasp.behaviours.gripper import describe_forces, pad_forces, preshape_width_m
 from bt_grasp.config import GripperConfig, KinematicsConfig, MotionConfig, TreeConfig
 from bt_grasp.datatypes import JointTrajectory, MotionStatus, RobotGrasp
 from bt_grasp.grip_evidence import HOLDING, LOST, SILENT, judge_hold, pads_pressed, squeezed_out
@@ -137,16 +137,16 @@ class _ArmMotion(_NeedsSolver):
             self.started = True
             self.t0_s = self.cell.clock.now_s()
 
+    already_there = "already there"  # what a motion with nothing to do reports
+
     def update(self) -> Status:
         if self.problem is not None:
             return self.fail(self.fail_cause, self.problem)
         if self.trajectory is None:
-            return self.ok("already there")
+            return self.ok(self.already_there)
         status = self.cell.arm.poll()
         if status is MotionStatus.RUNNING:
-            return self.watch() or self.running(
-                f"{self.cell.clock.now_s() - self.t0_s:.2f} / {self.trajectory.duration_s:.2f} s"
-            )
+            return self.watch() or self.running(self.running_text())
         self.started = False
         if status is MotionStatus.SUCCEEDED:
             return self.arrived()
@@ -156,6 +156,10 @@ class _ArmMotion(_NeedsSolver):
     def watch(self) -> Status | None:
         """Checked every tick while moving; a Status ends the motion (the arm is stopped)."""
         return None
+
+    def running_text(self) -> str:
+        duration = self.trajectory.duration_s if self.trajectory is not None else 0.0
+        return f"{self.cell.clock.now_s() - self.t0_s:.2f} / {duration:.2f} s"
 
     def arrived(self) -> Status:
         return self.ok(f"arrived in {self.cell.clock.now_s() - self.t0_s:.2f} s")
@@ -176,25 +180,80 @@ PICK_SEGMENTS = ("approach", "descend", "lift")
 class Move(_ArmMotion):
     """Follow one stored segment of the pick plan (``segment``: "approach" | "descend" | "lift"),
     re-planned from the arm's reading when it has drifted more than ``tree.replan_tolerance_rad``
-    from the segment's start."""
+    from the segment's start.
 
-    READS = (keys.MOTION_PICK,)
+    The approach follows the plan's approach run on into the descent when there is one
+    (PickPlan.approach_descend, bt_grasp.blend); drifted, it goes to the point above the grasp
+    instead (where the unblended descent starts), never straight to the grasp. Given
+    ``gripper``, a blended approach watches the fingers: from ``PRESHAPE_CHECK_LEAD_S`` before
+    the descent begins they must be at the pre-shape opening (within
+    ``gripper.hold_width_tolerance_m``), else the arm is stopped above the object and the move
+    fails with cause "gripper".
+    """
 
-    def __init__(self, name: str, segment: str, motion: MotionConfig, tree: TreeConfig) -> None:
+    READS: tuple[str, ...] = (keys.MOTION_PICK, keys.GRASP_CURRENT)
+    # The check starts this long before the TCP passes the point above the grasp: the tree
+    # ticks every few tens of ms and the arm, coming down at the descent's speed, stops within
+    # a few cm; it is still far above the object (the approach height) when it has.
+    PRESHAPE_CHECK_LEAD_S = 0.1
+
+    def __init__(
+        self,
+        name: str,
+        segment: str,
+        motion: MotionConfig,
+        tree: TreeConfig,
+        gripper: GripperConfig | None = None,
+    ) -> None:
         super().__init__(name, motion)
         if segment not in PICK_SEGMENTS:
             raise ValueError(f"Move '{name}': unknown segment {segment!r}")
         self.segment = segment
         self.replan_tolerance_rad = tree.replan_tolerance_rad
+        self.gripper_cfg = gripper
+        self.descent_starts_s: float | None = None  # a blended approach's; None: no descent in it
+        self.preshape_seen = False
 
     def make(self) -> JointTrajectory | str | None:
-        stored = stored_segment(self.get(keys.MOTION_PICK), self.segment)
+        plan = self.get(keys.MOTION_PICK)
+        self.descent_starts_s, self.preshape_seen = None, False
+        stored = stored_segment(plan, self.segment)
         if stored is None:
             return f"no {self.segment} trajectory planned"
         q = self.q_now()
+        blended = plan.approach_descend if self.segment == "approach" else None
+        if blended is not None and starts_at(blended, q, self.replan_tolerance_rad):
+            if self.gripper_cfg is not None:
+                self.descent_starts_s = plan.descent_starts_s
+            return blended
         if starts_at(stored, q, self.replan_tolerance_rad):
             return stored
         return joint_motion.plan_joint_motion(q, stored.q_rad[-1], self.motion_cfg, tcp=self.solver)
+
+    def watch(self) -> Status | None:
+        if self.descent_starts_s is None or self.preshape_seen or self.gripper_cfg is None:
+            return None
+        elapsed = self.cell.clock.now_s() - self.t0_s
+        if elapsed < self.descent_starts_s - self.PRESHAPE_CHECK_LEAD_S:
+            return None
+        g = self.gripper_cfg
+        want = preshape_width_m(self.get(keys.GRASP_CURRENT), g)
+        width = float(self.cell.gripper.state().width_m)
+        if abs(width - want) <= g.hold_width_tolerance_m:
+            self.preshape_seen = True
+            return None
+        self.stop_arm()
+        return self.fail(
+            CAUSE_GRIPPER,
+            f"the fingers at {width * 1e3:.1f} mm, not at the pre-shape's {want * 1e3:.1f} mm, as the "
+            "descent was to begin: the arm stopped above the object",
+        )
+
+    def running_text(self) -> str:
+        text = super().running_text()
+        if self.descent_starts_s is None:
+            return text
+        return f"{text}, going on into the descent at {self.descent_starts_s:.2f} s"
 
 
 def stored_segment(plan: Any, segment: str) -> JointTrajectory | None:
@@ -324,11 +383,23 @@ class _PickSegment(MoveVertical):
 
 
 class Descend(_PickSegment):
-    """Down to the grasp height: the pick plan's descent, from where the approach ended."""
+    """Down to the grasp height: the pick plan's descent, from where the approach ended;
+    nothing to do where the approach ran on into the descent (PickPlan.approach_descend) and
+    the arm stands where that ended."""
 
     READS = (keys.MOTION_PICK,)
     SEGMENT = "descend"
     TARGET = "grasp"
+    already_there = "at the grasp height: the approach went on into the descent"
+
+    def make(self) -> JointTrajectory | str | None:
+        plan = self.get(keys.MOTION_PICK)
+        blended = None if plan is None else plan.approach_descend
+        if blended is not None and self.tree_cfg is not None:
+            q = self.q_now()
+            if float(np.max(np.abs(blended.q_rad[-1] - q))) <= self.tree_cfg.replan_tolerance_rad:
+                return None
+        return super().make()
 
 
 class Lift(_PickSegment):

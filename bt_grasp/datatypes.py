@@ -28,6 +28,11 @@ class JointTrajectory:
     under (rad/s, rad/s^2, rad/s^3: the arm's published ones times its kind of motion's scales,
     slowed further where the tool's speed cap asked), for a driver whose robot re-plans the
     motion itself (franky) and must do it under the same limits; None when not planned so.
+
+    ``profile_end_s``: when the trajectory begins with one joint-space Ruckig profile (from
+    rest to a moving state) that another part follows on from, the time it ends (the approach
+    run on into the descent: bt_grasp.blend); a driver that re-plans (franky) sends that part
+    as one waypoint, its end state, rather than as knots. None: no such part.
     """
 
     t_s: np.ndarray  # (N,)
@@ -36,6 +41,7 @@ class JointTrajectory:
     ddq_rad_s2: np.ndarray  # (N, 7)
     dt_s: float
     planned_limits: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+    profile_end_s: float | None = None
 
     def __post_init__(self) -> None:
         n = len(self.t_s)

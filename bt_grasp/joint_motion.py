@@ -112,24 +112,54 @@ def limit_violations(traj: JointTrajectory, limits: JointLimits) -> list[str]:
 # --------------------------------------------------------------------------- joint motions
 def ruckig_rest_to_rest(start: np.ndarray, goal: np.ndarray, v: np.ndarray, a: np.ndarray, j: np.ndarray):
     """Ruckig's offline time-optimal rest-to-rest trajectory (errors wrapped)."""
+    return ruckig_profile(start, goal, v, a, j)
+
+
+def ruckig_profile(
+    start: np.ndarray,
+    goal: np.ndarray,
+    v: np.ndarray,
+    a: np.ndarray,
+    j: np.ndarray,
+    start_velocity: np.ndarray | None = None,
+    goal_velocity: np.ndarray | None = None,
+    goal_acceleration: np.ndarray | None = None,
+    minimum_duration_s: float | None = None,
+):
+    """Ruckig's offline time-optimal jerk-limited trajectory from ``start`` (at rest, or moving
+    at ``start_velocity``) to ``goal`` (at rest, or arriving with ``goal_velocity`` and
+    ``goal_acceleration``), lasting at least ``minimum_duration_s`` (errors wrapped).
+
+    Between states at rest the joints are phase-synchronised: every joint follows the same
+    normalised profile, so the motion is the straight joint-space line between two in-limit
+    ends. With a moving end that line does not exist; the joints are time-synchronised (they
+    arrive together) and the caller checks where the path goes.
+    """
     from ruckig import InputParameter, Result, Ruckig, RuckigError, Synchronization, Trajectory
 
     dofs = len(start)
+    zeros = [0.0] * dofs
+
+    def listed(x: np.ndarray | None) -> list[float]:
+        return zeros if x is None else [float(e) for e in x]
+
     otg = Ruckig(dofs)  # offline: no control period needed, the trajectory is sampled later
     inp = InputParameter(dofs)
-    inp.current_position = [float(x) for x in start]
-    inp.current_velocity = [0.0] * dofs
-    inp.current_acceleration = [0.0] * dofs
-    inp.target_position = [float(x) for x in goal]
-    inp.target_velocity = [0.0] * dofs
-    inp.target_acceleration = [0.0] * dofs
-    inp.max_velocity = [float(x) for x in v]
-    inp.max_acceleration = [float(x) for x in a]
-    inp.max_jerk = [float(x) for x in j]
-    # Phase synchronisation: every joint follows the same normalised profile, so the motion
-    # is the straight joint-space line between two in-limit ends (Ruckig falls back to time
-    # synchronisation when phase is impossible; from rest to rest it always is possible).
-    inp.synchronization = Synchronization.Phase
+    inp.current_position = listed(start)
+    inp.current_velocity = listed(start_velocity)
+    inp.current_acceleration = zeros
+    inp.target_position = listed(goal)
+    inp.target_velocity = listed(goal_velocity)
+    inp.target_acceleration = listed(goal_acceleration)
+    inp.max_velocity = listed(v)
+    inp.max_acceleration = listed(a)
+    inp.max_jerk = listed(j)
+    at_rest = start_velocity is None and goal_velocity is None and goal_acceleration is None
+    # From rest to rest phase synchronisation is always possible (Ruckig falls back to time
+    # synchronisation where it is not).
+    inp.synchronization = Synchronization.Phase if at_rest else Synchronization.Time
+    if minimum_duration_s is not None:
+        inp.minimum_duration = float(minimum_duration_s)
     traj = Trajectory(dofs)
     try:
         result = otg.calculate(inp, traj)

@@ -8,12 +8,13 @@ import pytest
 from py_trees.common import Status
 
 from bt_grasp.behaviours import keys
+from bt_grasp.behaviours.gripper import preshape_width_m
 from bt_grasp.behaviours.motion import Descend, Lift, Move, MoveToPose, MoveVertical, PlanApproach
 from bt_grasp.behaviours.testing import tick, tick_until_done
 from bt_grasp.config import CellConfig
 from bt_grasp.datatypes import RobotGrasp
 from bt_grasp.drivers.testing import ManualClock, MockArm, mock_cell
-from bt_grasp.motion import PickPlan, plan_joint_motion
+from bt_grasp.motion import PickPlan, pick_heights_m, plan_joint_motion
 from bt_grasp.trees.services import planning_services
 
 CFG = CellConfig()
@@ -138,13 +139,16 @@ def test_unknown_segments_and_targets_are_refused():
 
 def test_the_descent_follows_the_plan_made_with_the_approach_and_plans_only_elsewhere(solvers):
     # PlanApproach plans approach, descent and lift together; the descent is not planned again
-    # where the approach ended (the plan's descent starts there), only from elsewhere.
+    # where the approach ended (the plan's descent starts there), only from elsewhere. (The
+    # approach stopping above the grasp: the blend off.)
     arm, cell = arm_and_cell()
     BB.storage[keys.GRASP_CURRENT] = RobotGrasp(x_m=0.45, y_m=0.45, yaw_rad=0.3, oz_rad=0.3, width_m=0.05)
-    plan_node = PlanApproach("Plan approach", CFG.kinematics, CFG.motion)
+    unblended = CFG.with_section("motion", blend_approach_descent=False).motion
+    plan_node = PlanApproach("Plan approach", CFG.kinematics, unblended)
     plan_node.setup(cell=cell, **solvers)
     assert tick(plan_node) == Status.SUCCESS
     plan = BB.storage[keys.MOTION_PICK]
+    assert plan.approach_descend is None
     approach = Move("Approach", "approach", CFG.motion, CFG.tree)
     approach.setup(cell=cell, **solvers)
     assert tick_until_done(approach, cell.clock, max_ticks=20000)[0] == Status.SUCCESS
@@ -165,6 +169,76 @@ def test_the_descent_follows_the_plan_made_with_the_approach_and_plans_only_else
     down.setup(cell=cell, **solvers)
     assert tick(down) == Status.RUNNING, down.feedback_message
     np.testing.assert_allclose(arm.trajectories[-1].q_rad[0], q_off, atol=Q_ATOL_RAD)
+
+
+GRASP = RobotGrasp(x_m=0.45, y_m=0.1, yaw_rad=0.3, oz_rad=0.3, width_m=0.05)
+
+
+def blended_plan(cell, solvers):
+    BB.storage[keys.GRASP_CURRENT] = GRASP
+    plan_node = PlanApproach("Plan approach", CFG.kinematics, CFG.motion)
+    plan_node.setup(cell=cell, **solvers)
+    assert tick(plan_node) == Status.SUCCESS
+    plan = BB.storage[keys.MOTION_PICK]
+    assert plan.approach_descend is not None, "the default plan runs the approach on into the descent"
+    return plan
+
+
+def tcp_z(solvers, q):
+    return float(solvers["solver"].fk(q)[0][2])
+
+
+def test_a_blended_approach_goes_down_to_the_grasp_and_leaves_the_descent_nothing_to_do(solvers):
+    arm, cell = arm_and_cell()
+    plan = blended_plan(cell, solvers)
+    cell.gripper.set_state(width_m=preshape_width_m(GRASP, CFG.gripper))  # pre-shaped
+    approach = Move("Approach", "approach", CFG.motion, CFG.tree, CFG.gripper)
+    approach.setup(cell=cell, **solvers)
+    assert tick(approach) == Status.RUNNING
+    assert arm.trajectories[-1] is plan.approach_descend
+    assert "into the descent at" in approach.feedback_message
+    assert tick_until_done(approach, cell.clock, max_ticks=20000)[0] == Status.SUCCESS
+    _, z_grasp, _ = pick_heights_m(CFG.kinematics)
+    assert tcp_z(solvers, arm.state().q_rad) == pytest.approx(z_grasp, abs=Z_ATOL_M)
+    down = Descend("Descend", CFG.kinematics, CFG.motion, CFG.gripper, CFG.tree)
+    down.setup(cell=cell, **solvers)
+    started = len(arm.trajectories)
+    assert tick(down) == Status.SUCCESS
+    assert down.feedback_message == "at the grasp height: the approach went on into the descent"
+    assert len(arm.trajectories) == started  # no motion
+
+
+def test_fingers_not_pre_shaped_stop_a_blended_approach_above_the_object(solvers):
+    # The fingers still fully open (wider than the pre-shape the planner checked room for):
+    # the arm must not go down among the objects.
+    arm, cell = arm_and_cell()
+    plan = blended_plan(cell, solvers)
+    g = CFG.gripper
+    assert g.max_opening_m - preshape_width_m(GRASP, g) > g.hold_width_tolerance_m
+    approach = Move("Approach", "approach", CFG.motion, CFG.tree, CFG.gripper)
+    approach.setup(cell=cell, **solvers)
+    status, _ = tick_until_done(approach, cell.clock, max_ticks=20000)
+    assert status == Status.FAILURE
+    assert BB.storage[keys.OUTCOME_CAUSE] == "gripper"
+    assert "not at the pre-shape" in approach.feedback_message
+    assert arm.calls[-1][0] == "stop"
+    z_above, _, _ = pick_heights_m(CFG.kinematics)
+    assert tcp_z(solvers, arm.state().q_rad) >= z_above - CFG.motion.path_tolerance_m
+    # It stopped at the check, the lead before the descent, not at the start.
+    assert cell.clock.now_s() >= plan.descent_starts_s - Move.PRESHAPE_CHECK_LEAD_S
+
+
+def test_a_drifted_blended_approach_goes_to_the_point_above_the_grasp_not_down(solvers):
+    arm, cell = arm_and_cell()
+    plan = blended_plan(cell, solvers)
+    q_off = HOME + 2 * CFG.tree.replan_tolerance_rad
+    arm, cell = arm_and_cell(q=q_off)
+    approach = Move("Approach", "approach", CFG.motion, CFG.tree, CFG.gripper)
+    approach.setup(cell=cell, **solvers)
+    assert tick(approach) == Status.RUNNING
+    replanned = arm.trajectories[-1]
+    np.testing.assert_allclose(replanned.q_rad[-1], plan.descend.q_rad[0], atol=Q_ATOL_RAD)
+    assert "into the descent" not in approach.feedback_message
 
 
 def test_a_stored_vertical_segment_needs_the_tree_config():

@@ -20,6 +20,9 @@ pytestmark = pytest.mark.usefixtures("clean_blackboard")
 # bt-grasp run --objects ... --picks 16 --seed 4 --faults ... : pick 7 (a soft ball squeezed out
 # of the fingers as they opened at the bin, off the cell) was called a success; a wood block the
 # fault recovery's open let fall beside the belt was never reported; arm faults were "other".
+# Run with the motion of that time, the approach stopping above the object: the faults are
+# drawn per motion and tick, so the blended approach (one motion fewer a pick) meets others,
+# and the run no longer drops the wood block.
 ISSUE_OBJECTS = "sponge:4,tennis_ball:3,banana:2,wood_block:4,sponge:3,tennis_ball:4,wood_block:2,soft_ball:3"
 ISSUE_FAULTS = "gripper_no_close=0.3,taxel_dropout=0.3,camera_drop=0.3,arm_reflex=0.3,slip=0.3"
 
@@ -29,7 +32,11 @@ def issue_run(solvers):
     from bt_grasp.drivers.sim.cell import SimCell
     from bt_grasp.trees.runner import run_session
 
-    cfg = CellConfig().with_section("faults", **parse_faults(ISSUE_FAULTS))
+    cfg = (
+        CellConfig()
+        .with_section("faults", **parse_faults(ISSUE_FAULTS))
+        .with_section("motion", blend_approach_descent=False)
+    )
     sim = SimCell(cfg, seed=4)
     sim.connect()
     try:

@@ -24,6 +24,7 @@ from bt_grasp.drivers.testing import fake_franka, franka_standins
 DRIVERS = Path(__file__).resolve().parents[1] / "drivers" / "real"
 PATH_TOLERANCE_M = 1e-3  # the bound for the executed straight segments
 DURATION_RTOL = 0.01  # a JointMotion to the goal reproduces the planned profile
+BLEND_PACE_RTOL = 0.05  # franky's waypoint to the blend's join targets zero acceleration there
 
 
 def _real(name: str):
@@ -212,3 +213,43 @@ class _Grasp:
 def test_stand_in_classes_are_documented_with_their_models():
     for cls in (franka_standins.PandaStandIn, franka_standins.FrankyRobotStandIn):
         assert inspect.getdoc(cls)
+
+
+def test_the_approach_run_on_into_the_descent_executed_as_franky_does_goes_down_its_line():
+    # The blended trajectory (bt_grasp.blend) is no point-to-point motion: franky receives it as
+    # waypoints. Its descent, after the point above the grasp, must still be straight.
+    franky = _real("franky")
+    from bt_grasp import motion
+    from bt_grasp.drivers.real.franka_franky import FrankyArm
+    from bt_grasp.kinematics import IKSolver
+    from bt_grasp.robot_model import load_panda_arm
+
+    cfg = CellConfig().with_section("real", franka_backend="franky", realtime_enforce=False)
+    solver = IKSolver(load_panda_arm(cfg.real.arm), cfg.kinematics)
+    q_home = np.array(cfg.motion.home_q_rad)
+    z_above = motion.pick_heights_m(cfg.kinematics)[0]
+    worst_m, slowest = 0.0, 0.0
+    for x, y, yaw in [(0.45, 0.1, 0.3), (0.35, -0.2, -1.0), (0.55, 0.15, 1.2), (0.3, 0.25, 0.0)]:
+        make = franka_standins.factory(franka_standins.FrankyRobotStandIn, franky, q_start_rad=q_home)
+        arm = FrankyArm(cfg.real, cfg.motion, module=franky, robot_factory=make)
+        arm.connect()
+        try:
+            plan = motion.plan_pick(solver, arm.state().q_rad, _Grasp(x, y, yaw), cfg.kinematics, cfg.motion)
+            assert plan.ok and plan.approach_descend is not None, plan.reason
+            arm.start(plan.approach_descend)
+            robot = make.robots[0]
+            t, qs = robot.executed[-1]
+            assert type(robot.moves[-1]) is franky.JointWaypointMotion
+            tcp = np.array([solver.fk(q)[0] for q in qs])
+            down = tcp[:, 2] < z_above - cfg.motion.path_tolerance_m
+            assert down.any()
+            worst_m = max(worst_m, float(np.max(np.hypot(tcp[down, 0] - x, tcp[down, 1] - y))))
+            np.testing.assert_allclose(tcp[-1], solver.fk(plan.q_grasp)[0], atol=1e-4)
+            slowest = max(slowest, t[-1] / plan.approach_descend.duration_s)
+        finally:
+            arm.disconnect()
+    print(f"worst distance from the descent's line: {worst_m * 1e3:.3f} mm; time {slowest:.3f} of planned")
+    assert worst_m <= PATH_TOLERANCE_M
+    # At the planned pace (as knots every 50 ms through the approach's curve it ran 6-12 times
+    # longer than planned, and 5-43 mm off the line).
+    assert slowest <= 1.0 + BLEND_PACE_RTOL

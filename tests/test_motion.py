@@ -326,14 +326,17 @@ def test_toward_posture_does_nothing_with_no_steps_or_at_the_posture(solver):
 
 @pytest.mark.parametrize("x, y, yaw", NEAR_BASE)
 def test_near_the_base_the_pick_takes_the_faster_posture(solver, limits, x, y, yaw):
+    # The postures compared on the three motions each is chosen by (the approach stopping above
+    # the grasp; the blend shortens both picks alike).
+    mot = dataclasses.replace(MOT, blend_approach_descent=False)
     g = RobotGrasp(x_m=x, y_m=y, yaw_rad=yaw, oz_rad=math.pi + yaw, width_m=0.05)
-    plan = plan_pick(solver, Q_READY, g, KIN, MOT)
+    plan = plan_pick(solver, Q_READY, g, KIN, mot)
     nearest = plan_pick(
         IKSolver(solver.arm, dataclasses.replace(KIN, posture_steps=0)),
         Q_READY,
         g,
         dataclasses.replace(KIN, posture_steps=0),
-        MOT,
+        mot,
     )
     assert plan.ok and nearest.ok
     assert plan.duration_s <= nearest.duration_s + 1e-9

@@ -70,9 +70,11 @@ def test_a_simulated_pick_s_phases_add_up_to_its_cycle(solvers):
     (phases,) = s.phase_s
     # Every pass of the loop is charged once; the cycle starts inside the first tick.
     assert sum(phases.values()) == pytest.approx(s.cycle_s[0], abs=2 * cfg.tree.tick_period_s)
-    for step in ("Approach", "Descend", "Grip", "Lift", "Place"):
+    for step in ("Approach", "Grip", "Lift", "Place"):
         (name,) = [n for n in phases if n.startswith(step)]
         assert phases[name] > 0.1, name  # the arm and the gripper take time in each
+    # The approach ran on into the descent: the descent has nothing left to do.
+    assert sum(v for n, v in phases.items() if n.startswith("Descend")) <= 2 * cfg.tree.tick_period_s
     doc = s.to_json()
     assert doc["picks_per_hour"] == pytest.approx(3600 / s.cycle_s[0], abs=0.05)
     assert set(doc["phase_s_median"]) == set(phases)

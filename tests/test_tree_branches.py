@@ -122,7 +122,11 @@ def test_the_normal_path_picks_and_places(solvers):
     assert cell.gripper.call_names() == ["open", "open", "close", "open"]
     width = BB.storage[keys.GRASP_CURRENT].opening_m
     assert cell.gripper.called("open")[1] == (pytest.approx(width),)
-    assert len(cell.arm.trajectories) == 4  # approach, descend, lift, to the bin
+    # approach run on into the descent, lift, to the bin
+    plan = BB.storage[keys.MOTION_PICK]
+    assert cell.arm.trajectories[:2] == [plan.approach_descend, plan.lift]
+    assert len(cell.arm.trajectories) == 3
+    assert node(root, "Descend").feedback_message.startswith("at the grasp height")
     assert Status.SUCCESS not in seen["Skip and say why"]
 
 
@@ -185,7 +189,7 @@ def test_gripper_fails_once_then_the_re_close_holds(solvers):
     assert cell.gripper.call_names() == ["open", "open", "close", "open", "close", "open"]
     assert Status.SUCCESS in seen["Re-close (<= 2)"]
     # back off and re-descend: two more vertical motions than the normal path
-    assert len(cell.arm.trajectories) == 6
+    assert len(cell.arm.trajectories) == 5
 
 
 def test_gripper_fails_every_time_then_gives_up_without_claiming_success(solvers):

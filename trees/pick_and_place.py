@@ -22,8 +22,10 @@ Shape (recoveries are the later children of Selectors, in the order they are tri
                   Next-best grasp           Retry over the candidates -> gate -> plan
                   Advance conveyor          (if it helps) advance, re-perceive, gate, plan
                 Approach and pre-shape      Parallel: approach; open to the grasp's width + margins
-                                            (the fingers, opened fully at the ready pose, hold nothing)
-                Descend
+                                            (the fingers, opened fully at the ready pose, hold nothing);
+                                            the approach runs on into the descent where that is safe
+                                            (bt_grasp.blend), the fingers checked pre-shaped first
+                Descend                     (nothing left to do after a blended approach)
                 Grip                        Selector (memory)
                   Close and check           close, tactile check, "Will it hold?" (the tactile model)
                   Re-close                  Retry: open, back off, re-descend, close, check
@@ -294,7 +296,7 @@ def pick_object(cfg: CellConfig) -> Sequence:
             acquire_grasp(cfg),
             _together(
                 "Approach and pre-shape",
-                _timed(Move("Approach", "approach", cfg.motion, cfg.tree), cfg),
+                _timed(Move("Approach", "approach", cfg.motion, cfg.tree, cfg.gripper), cfg),
                 _open("Pre-shape gripper", cfg, preshape=True),
             ),
             _timed(Descend("Descend", cfg.kinematics, cfg.motion, cfg.gripper, cfg.tree), cfg),

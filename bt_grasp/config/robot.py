@@ -137,7 +137,10 @@ class MotionConfig:
     # edge of its friction cone out of the pads (tests/test_sim_grasp.py's can), and the carry
     # squeezes a soft object further into the pads (the soft ball reaches the bin with the
     # fingers at 47.1 mm, 8.4 mm narrower than where they held it; at 0.7 the tennis ball
-    # 5.1 mm), which the release takes for an object pushed out of the fingers.
+    # 5.1 mm), which the release takes for an object pushed out of the fingers. The speed is
+    # 0.3 too: at 0.7 (the acceleration 0.3) the carry to the bin takes 1.0 s less, but the
+    # can of tests/test_sim_grasp.py slides out in the lift and a tennis ball carried alone is
+    # pushed out of the pads at the release.
     velocity_scale: float = 0.7
     acceleration_scale: float = 0.7
     jerk_scale: float = 0.7
@@ -151,6 +154,10 @@ class MotionConfig:
     # end effector is 1.7 m/s (Franka Emika, Robot and Interface Specifications); a cell shared
     # with people (ISO/TS 15066 speed and separation) sets 0.25.
     tool_speed_max_m_s: float = 1.7
+    # The approach runs on into the descent without stopping above the object, where that is
+    # safe (bt_grasp.blend: the TCP never below the point above the grasp before the straight
+    # line, every limit kept, the fingers pre-shaped when the descent begins); off: it stops.
+    blend_approach_descent: bool = True
     control_rate_hz: float = 1000.0  # the real arm's FCI rate
     cartesian_step_m: float = 0.02  # IK waypoint spacing on straight vertical segments
     # A straight segment is refused when its sampled TCP leaves the line by more than this

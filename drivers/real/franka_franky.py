@@ -15,7 +15,8 @@ as what franky executes exactly or nearly so (:func:`franky_motion_plan`):
   ``JointWaypointMotion`` through knots of the plan every ``waypoint_period_s`` with the plan's
   velocities, close enough that franky's profiles between them keep the TCP within 1 mm of
   the planned line (tests/test_franka_conformance.py re-enacts franky's execution and
-  measures it).
+  measures it); the approach run on into the descent (a blend) is one waypoint where the
+  approach's Ruckig profile ends, moving, then the descent's knots.
 
 Either way the motion's relative dynamics factor makes franky's limits the planner's (the arm's
 limits times the motion config's scales, relative to the robot's own limits), and the robot's
@@ -116,7 +117,13 @@ def franky_motion_plan(
     )
     if _point_to_point(traj) and not straight:
         return FrankyMotionPlan("joint", goal.copy(), np.zeros((1, 7)), factor)  # type: ignore[arg-type]
-    times = np.arange(knot_period_s, traj.duration_s - 0.5 * knot_period_s, knot_period_s)
+    # A leading Ruckig profile (the approach of a blend) is one waypoint, its end: franky's
+    # Ruckig makes the same profile to it, where knots through a fast joint-space curve, each
+    # reached with zero acceleration, would be run far slower and off the path.
+    first = 0.0 if traj.profile_end_s is None else float(traj.profile_end_s)
+    times = np.arange(first + knot_period_s, traj.duration_s - 0.5 * knot_period_s, knot_period_s)
+    if first > 0.0:
+        times = np.concatenate([[first], times])
     q = np.array([traj.sample(t) for t in times] + [traj.q_rad[-1]])
     dq = np.array([traj.sample_velocity(t) for t in times] + [np.zeros(7)])
     # Where the robot's limits are not the planner's in the same ratio on every joint, the
