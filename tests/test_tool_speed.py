@@ -54,12 +54,14 @@ def at_the_bin(solver):
 
 
 def pick_and_place(solver, mot, x, y):
-    """From the bin to the grasp and back: the cell's longest motions."""
+    """From the bin to the grasp and back: the cell's longest motions (and the approach run on
+    into the descent, last, where the plan has one)."""
     plan = plan_pick(solver, at_the_bin(solver), grasp(x, y), KIN, mot)
     assert plan.ok, plan.reason
     place = plan_place(solver, plan.lift.q_rad[-1], CFG.tree.place_position_m, 0.0, mot)
     assert place.ok, place.reason
-    return [plan.approach, plan.descend, plan.lift, place.trajectory]
+    blended = [] if plan.approach_descend is None else [plan.approach_descend]
+    return [plan.approach, plan.descend, plan.lift, place.trajectory, *blended]
 
 
 def test_the_panda_at_its_full_limits_would_move_the_tool_faster_than_franka_allows(solver):

@@ -98,6 +98,12 @@ def run(args: argparse.Namespace) -> int:
     names: list[str] = []
     for r in report.values():
         names.extend(n for n in r["phase_s_median"] if n not in names)
+    # In the tree's order (a phase first seen late, as the descent that a blended approach
+    # leaves nothing to, is still printed in its place); the others after them.
+    from bt_grasp.trees.pick_and_place import pick_object
+
+    steps = [c.name for c in pick_object(CellConfig()).children]
+    names.sort(key=lambda n: steps.index(n) if n in steps else len(steps))
     print(
         "a pick's phases, median seconds in an attempt (cell clock, the software's compute"
         f" charged as measured on this machine; {args.seeds} sessions of {len(BELT)} objects)"
