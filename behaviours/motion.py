@@ -186,9 +186,10 @@ class Move(_ArmMotion):
     (PickPlan.approach_descend, bt_grasp.blend); drifted, it goes to the point above the grasp
     instead (where the unblended descent starts), never straight to the grasp. Given
     ``gripper``, a blended approach watches the fingers: from ``PRESHAPE_CHECK_LEAD_S`` before
-    the descent begins they must be at the pre-shape opening (within
-    ``gripper.hold_width_tolerance_m``), else the arm is stopped above the object and the move
-    fails with cause "gripper".
+    the descent begins they must be pre-shaped, at the pre-shape opening (within
+    ``gripper.hold_width_tolerance_m``) or done moving without a fault (the pre-shape's own
+    node fails a move that ended elsewhere), else the arm is stopped above the object and the
+    move fails with cause "gripper".
     """
 
     READS: tuple[str, ...] = (keys.MOTION_PICK, keys.GRASP_CURRENT)
@@ -238,15 +239,18 @@ class Move(_ArmMotion):
             return None
         g = self.gripper_cfg
         want = preshape_width_m(self.get(keys.GRASP_CURRENT), g)
-        width = float(self.cell.gripper.state().width_m)
-        if abs(width - want) <= g.hold_width_tolerance_m:
+        state = self.cell.gripper.state()
+        width = float(state.width_m)
+        done = not state.moving and state.fault is None
+        if done or abs(width - want) <= g.hold_width_tolerance_m:
             self.preshape_seen = True
             return None
         self.stop_arm()
+        doing = f"faulted ({state.fault})" if state.fault else "still moving"
         return self.fail(
             CAUSE_GRIPPER,
-            f"the fingers at {width * 1e3:.1f} mm, not at the pre-shape's {want * 1e3:.1f} mm, as the "
-            "descent was to begin: the arm stopped above the object",
+            f"the fingers {doing} at {width * 1e3:.1f} mm, not pre-shaped to {want * 1e3:.1f} mm, as "
+            "the descent was to begin: the arm stopped above the object",
         )
 
     def running_text(self) -> str:

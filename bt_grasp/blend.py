@@ -22,8 +22,9 @@ the pick stops above the object as before:
   that would);
 - it is faster than stopping.
 
-The tree checks the last condition a blend cannot plan for: the fingers must be at their
-pre-shape when the descent begins (behaviours/motion.py, ``Move``), else the arm is stopped.
+The tree checks the last condition a blend cannot plan for: the fingers must be pre-shaped
+when the descent begins (behaviours/motion.py, ``Move``), else the arm is stopped above the
+object.
 """
 
 from __future__ import annotations

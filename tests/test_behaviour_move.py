@@ -208,24 +208,44 @@ def test_a_blended_approach_goes_down_to_the_grasp_and_leaves_the_descent_nothin
     assert len(arm.trajectories) == started  # no motion
 
 
-def test_fingers_not_pre_shaped_stop_a_blended_approach_above_the_object(solvers):
-    # The fingers still fully open (wider than the pre-shape the planner checked room for):
-    # the arm must not go down among the objects.
+@pytest.mark.parametrize("fault", [None, "stalled"])
+def test_fingers_not_pre_shaped_stop_a_blended_approach_above_the_object(solvers, fault):
+    # The fingers still on their way from fully open (wider than the pre-shape the planner
+    # checked room for), or stopped by a fault there: the arm must not go down among the objects.
     arm, cell = arm_and_cell()
     plan = blended_plan(cell, solvers)
     g = CFG.gripper
-    assert g.max_opening_m - preshape_width_m(GRASP, g) > g.hold_width_tolerance_m
+    want = preshape_width_m(GRASP, g)
+    assert g.max_opening_m - want > g.hold_width_tolerance_m
+    cell.gripper.polls_to_finish = 10**9  # the pre-shape's open does not end in this test
+    cell.gripper.open(want)
+    if fault:
+        cell.gripper.inject_fault(fault)
     approach = Move("Approach", "approach", CFG.motion, CFG.tree, CFG.gripper)
     approach.setup(cell=cell, **solvers)
     status, _ = tick_until_done(approach, cell.clock, max_ticks=20000)
     assert status == Status.FAILURE
     assert BB.storage[keys.OUTCOME_CAUSE] == "gripper"
-    assert "not at the pre-shape" in approach.feedback_message
+    assert "not pre-shaped" in approach.feedback_message
+    assert ("faulted" if fault else "still moving") in approach.feedback_message
     assert arm.calls[-1][0] == "stop"
     z_above, _, _ = pick_heights_m(CFG.kinematics)
     assert tcp_z(solvers, arm.state().q_rad) >= z_above - CFG.motion.path_tolerance_m
     # It stopped at the check, the lead before the descent, not at the start.
     assert cell.clock.now_s() >= plan.descent_starts_s - Move.PRESHAPE_CHECK_LEAD_S
+
+
+def test_fingers_done_moving_let_a_blended_approach_go_down_whatever_width_they_report(solvers):
+    # A gripper whose width reading is off by more than the tolerance (calibration) but whose
+    # pre-shape move has ended without a fault: its own node judged the move; the arm goes on.
+    arm, cell = arm_and_cell()
+    blended_plan(cell, solvers)
+    cell.gripper.set_state(
+        width_m=preshape_width_m(GRASP, CFG.gripper) + 2 * CFG.gripper.hold_width_tolerance_m
+    )
+    approach = Move("Approach", "approach", CFG.motion, CFG.tree, CFG.gripper)
+    approach.setup(cell=cell, **solvers)
+    assert tick_until_done(approach, cell.clock, max_ticks=20000)[0] == Status.SUCCESS
 
 
 def test_a_drifted_blended_approach_goes_to_the_point_above_the_grasp_not_down(solvers):
