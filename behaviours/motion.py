@@ -69,20 +69,41 @@ class PlanApproach(_NeedsSolver):
     :func:`bt_grasp.motion.plan_pick`). ``recovery=False`` seeds the IK from the current
     configuration only (cheap, and what works nearly always); ``recovery=True`` adds the
     random restarts (``kinematics.max_restarts`` other seeds). FAILURE: cause "ik", with the
-    IK's reason.
+    IK's reason. Given ``gripper``, an approach run on into the descent reaches it no sooner
+    than the fingers' pre-shape is done (:meth:`preshape_s`).
     """
 
     READS = (keys.GRASP_CURRENT, keys.MOTION_IK_TRIES)
     WRITES = (keys.MOTION_PICK, keys.MOTION_IK_TRIES)
     REPORTS_FAILURES = True
 
+    # Beyond the fingers' travel at gripper.finger_speed_m_s, the time a pre-shape takes: the
+    # servo's settle, the approach's check ahead of the descent (Move.PRESHAPE_CHECK_LEAD_S)
+    # and a tick or two.
+    PRESHAPE_MARGIN_S = 0.2
+
     def __init__(
-        self, name: str, kinematics: KinematicsConfig, motion: MotionConfig, recovery: bool = False
+        self,
+        name: str,
+        kinematics: KinematicsConfig,
+        motion: MotionConfig,
+        recovery: bool = False,
+        gripper: GripperConfig | None = None,
     ) -> None:
         super().__init__(name, motion)
         self.kinematics_cfg = kinematics
         self.recovery = recovery
+        self.gripper_cfg = gripper
         self.ready_q = np.asarray(motion.home_q_rad, dtype=float)
+
+    def preshape_s(self, grasp: RobotGrasp) -> float:
+        """How long the fingers take from where they are to the grasp's pre-shape (0 without
+        the gripper config: no blended approach waits for them)."""
+        g = self.gripper_cfg
+        if g is None:
+            return 0.0
+        travel = abs(float(self.cell.gripper.state().width_m) - preshape_width_m(grasp, g))
+        return travel / g.finger_speed_m_s + self.PRESHAPE_MARGIN_S
 
     def update(self) -> Status:
         grasp: RobotGrasp | None = self.get(keys.GRASP_CURRENT)
@@ -93,7 +114,13 @@ class PlanApproach(_NeedsSolver):
         # The IK is seeded from the ready pose wherever the arm is (the bin, after a carry that
         # confirmed this grasp): the posture above the grasp is the one the pick was made for.
         plan = core_motion.plan_pick(
-            solver, self.q_now(), grasp, self.kinematics_cfg, self.motion_cfg, q_seed=self.ready_q
+            solver,
+            self.q_now(),
+            grasp,
+            self.kinematics_cfg,
+            self.motion_cfg,
+            q_seed=self.ready_q,
+            descent_not_before_s=self.preshape_s(grasp),
         )
         where = f"({grasp.x_m:.3f}, {grasp.y_m:.3f}) m, yaw {math.degrees(grasp.yaw_rad):.0f} deg"
         if not plan.ok:

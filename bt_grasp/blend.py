@@ -77,11 +77,13 @@ def blend_approach_descent(
     mot: MotionConfig,
     dt_s: float | None,
     unblended_s: float,
+    descent_not_before_s: float = 0.0,
 ) -> Blend | None:
     """From rest at ``q_start`` through ``q_above`` (the TCP above the grasp) down the straight
     vertical ``line`` = (x, y, z_above, z_grasp, yaw) to rest at the grasp, without stopping
-    at ``q_above``; None where that is not safe or not faster than ``unblended_s`` (see the
-    module docstring)."""
+    at ``q_above``, and not before ``descent_not_before_s`` (the approach slowed to last that
+    long: the fingers' pre-shape); None where that is not safe or not faster than
+    ``unblended_s`` (see the module docstring)."""
     dt = check_dt(dt_s, mot)
     free = JointLimits.of_solver(mot, solver)
     q_start = measured_into_limits(np.asarray(q_start, float), free, mot.measured_limit_tolerance_rad)
@@ -93,7 +95,7 @@ def blend_approach_descent(
         if not descent.ok or descent.trajectory is None:
             continue
         d = descent.trajectory
-        approach = _approach_into(solver, q_start, d, free, mot, dt)
+        approach = _approach_into(solver, q_start, d, free, mot, dt, descent_not_before_s)
         if approach is None or _dips_below(solver, approach, z_above - mot.path_tolerance_m):
             continue
         n = len(approach.t_s) - 1  # its last sample is the descent's first
@@ -121,14 +123,15 @@ def _approach_into(
     lim: JointLimits,
     mot: MotionConfig,
     dt: float,
+    at_least_s: float,
 ) -> JointTrajectory | None:
     """A joint motion from rest at ``q_start`` arriving where ``descent`` starts, in its
-    state, on the sampling grid, inside ``lim`` and the tool's speed cap (slowed as
-    plan_joint_motion slows one); None if there is none."""
+    state, on the sampling grid, lasting at least ``at_least_s``, inside ``lim`` and the
+    tool's speed cap (slowed as plan_joint_motion slows one); None if there is none."""
     goal, dq_goal, ddq_goal = descent.q_rad[0], descent.dq_rad_s[0], descent.ddq_rad_s2[0]
     cap = mot.tool_speed_max_m_s
     for _ in range(TCP_SPEED_RETRIES + 1):
-        traj = _on_grid(q_start, goal, dq_goal, ddq_goal, lim, dt)
+        traj = _on_grid(q_start, goal, dq_goal, ddq_goal, lim, dt, at_least_s)
         if traj is None or limit_violations(traj, lim):
             return None
         peak = peak_tcp_speed_m_s(solver, traj)
@@ -155,9 +158,11 @@ def _on_grid(
     ddq_goal: np.ndarray,
     lim: JointLimits,
     dt: float,
+    at_least_s: float,
 ) -> JointTrajectory | None:
-    """Ruckig's profile lasting a whole number of sampling periods, sampled (end included)."""
-    minimum = None
+    """Ruckig's profile lasting a whole number of sampling periods, and at least
+    ``at_least_s``, sampled (end included)."""
+    minimum = math.ceil(at_least_s / dt - 1e-9) * dt if at_least_s > 0 else None
     for _ in range(_GRID_TRIES):
         try:
             profile = ruckig_profile(

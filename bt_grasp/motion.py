@@ -147,6 +147,7 @@ def plan_pick(
     mot: MotionConfig,
     dt_s: float | None = None,
     q_seed: np.ndarray | None = None,
+    descent_not_before_s: float = 0.0,
 ) -> PickPlan:
     """Plan the three motions of a top-down pick of ``grasp`` (a RobotGrasp: x_m, y_m, yaw_rad).
 
@@ -156,7 +157,9 @@ def plan_pick(
     ``kin.posture_*`` (:meth:`IKSolver.toward_posture`), and the faster pick is taken. The IK
     starts from ``q_seed`` (default: ``q_current``, where the approach starts): seeded from the
     ready pose, a pick from the bin takes the posture a pick from the ready pose takes, not the
-    one nearest the bin's (whose descent, lift and carry can be twice as long).
+    one nearest the bin's (whose descent, lift and carry can be twice as long). A blended
+    approach passes the point above the grasp no sooner than ``descent_not_before_s`` (the
+    time the fingers' pre-shape takes).
     """
     q_current = check_q(q_current, "q_current")
     q_ik = q_current if q_seed is None else check_q(q_seed, "q_seed")
@@ -209,7 +212,9 @@ def plan_pick(
             if best is None or plan.duration_s < best.duration_s:
                 best = plan
         if best is not None:
-            return _blended(solver, q_current, best, (x, y, z_above, z_grasp), mot, dt_s)
+            return _blended(
+                solver, q_current, best, (x, y, z_above, z_grasp), mot, dt_s, descent_not_before_s
+            )
     reason, ik_reason = failures[0]
     return PickPlan(False, reason, None, None, None, None, first.yaw_used_rad, ik_reason)
 
@@ -221,6 +226,7 @@ def _blended(
     where: tuple[float, float, float, float],
     mot: MotionConfig,
     dt_s: float | None,
+    descent_not_before_s: float,
 ) -> PickPlan:
     """``plan`` with its approach run on into its descent where that is safe (bt_grasp.blend)."""
     if not mot.blend_approach_descent or plan.approach is None or plan.descend is None:
@@ -234,6 +240,7 @@ def _blended(
         mot,
         dt_s,
         unblended_s=plan.approach.duration_s + plan.descend.duration_s,
+        descent_not_before_s=descent_not_before_s,
     )
     if blend is None:
         return plan

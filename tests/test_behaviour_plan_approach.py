@@ -95,3 +95,33 @@ def test_planning_never_moves_the_arm_so_preemption_has_nothing_to_stop(solvers)
 def test_no_grasp_is_a_failure(solvers):
     b, _ = planner(solvers, None)
     assert tick(b) == Status.FAILURE and b.feedback_message == "no current grasp to plan"
+
+
+@pytest.mark.parametrize("open_m", [CFG.gripper.max_opening_m, 0.06])
+def test_a_blended_approach_reaches_the_descent_only_once_the_pre_shape_can_be_done(solvers, open_m):
+    # The fingers fully open (the ready pose) and a grasp whose pre-shape is narrow: 120 -> 40 mm
+    # at 0.1 m/s is 0.8 s of travel, more than the approach from the ready pose takes to the
+    # point above the grasp; the plan slows the approach to it (or stops there).
+    from bt_grasp.behaviours.gripper import preshape_width_m
+
+    narrow = RobotGrasp(x_m=0.1, y_m=0.42, yaw_rad=-0.4, oz_rad=math.pi - 0.4, width_m=0.01)
+    g = CFG.gripper
+    cell = mock_cell(arm=MockArm())
+    cell.gripper.set_state(width_m=open_m)
+    b = PlanApproach("Plan approach", CFG.kinematics, CFG.motion, gripper=g)
+    b.setup(cell=cell, **solvers)
+    BB.storage[keys.GRASP_CURRENT] = narrow
+    assert tick(b) == Status.SUCCESS
+    plan = BB.storage[keys.MOTION_PICK]
+    travel_s = abs(open_m - preshape_width_m(narrow, g)) / g.finger_speed_m_s
+    assert b.preshape_s(narrow) == pytest.approx(travel_s + PlanApproach.PRESHAPE_MARGIN_S)
+    if plan.approach_descend is not None:
+        assert plan.descent_starts_s >= travel_s + PlanApproach.PRESHAPE_MARGIN_S - 1e-9
+    # Without the gripper config nothing waits: the same grasp's approach reaches its descent
+    # before the fully open fingers could be pre-shaped and checked.
+    if open_m == g.max_opening_m:
+        bare, _ = planner(solvers, narrow)
+        assert tick(bare) == Status.SUCCESS
+        eager = BB.storage[keys.MOTION_PICK]
+        assert eager.approach_descend is not None
+        assert eager.descent_starts_s < travel_s + PlanApproach.PRESHAPE_MARGIN_S

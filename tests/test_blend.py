@@ -110,3 +110,18 @@ def test_a_segment_too_short_to_stop_on_from_its_entry_speed_is_refused(solver):
     assert entering is not None and solver.tcp_speed_m_s(entering.q_rad[0], entering.dq_rad_s[0]) > 0.05
     with pytest.raises(PlanningError, match="start_speed_fraction"):
         plan_vertical(*args, start_speed_fraction=1.5)
+
+
+def test_a_blend_passes_above_the_grasp_no_sooner_than_asked(solver):
+    x, y, yaw = BELT[0]
+    eager = plan_pick(solver, Q_READY, grasp(x, y, yaw), KIN, MOT)
+    later = eager.descent_starts_s + 0.3
+    plan = plan_pick(solver, Q_READY, grasp(x, y, yaw), KIN, MOT, descent_not_before_s=later)
+    assert plan.ok
+    if plan.approach_descend is not None:  # (else stopping above the grasp was as fast)
+        assert plan.descent_starts_s >= later - 1e-9
+        check_blend(solver, plan, Q_READY, x, y)
+    # Asked for more than stopping takes: no blend.
+    slow = eager.approach.duration_s + eager.descend.duration_s
+    plan = plan_pick(solver, Q_READY, grasp(x, y, yaw), KIN, MOT, descent_not_before_s=slow)
+    assert plan.ok and plan.approach_descend is None

@@ -137,7 +137,7 @@ def _confirm(name: str, cfg: CellConfig) -> ConsistencyCheck:
 def _gate_and_plan(cfg: CellConfig, recovery: bool) -> list[py_trees.behaviour.Behaviour]:
     return [
         StabilityGate("Stability gate", cfg.stability),
-        PlanApproach("Plan approach", cfg.kinematics, cfg.motion, recovery=recovery),
+        PlanApproach("Plan approach", cfg.kinematics, cfg.motion, recovery=recovery, gripper=cfg.gripper),
     ]
 
 
@@ -182,6 +182,7 @@ def acquire_grasp(cfg: CellConfig) -> Selector:
                 cfg.kinematics,
                 cfg.motion,
                 recovery=True,
+                gripper=cfg.gripper,
             ),
         ],
     )

@@ -236,10 +236,16 @@ class GripperConfig:
     # moved less than this did not close, fingers within this of fully closed hold nothing, and
     # fingers this much narrower than where they first held the object have closed through it.
     hold_width_tolerance_m: float = 0.005
+    # How fast the opening changes, both fingers together (the gripper's datasheet; the
+    # simulated cell's fingers move at sim.finger_speed_m_s). The approach is run on into the
+    # descent only where the pre-shape at this speed is done before the descent begins.
+    finger_speed_m_s: float = 0.1
 
     def __post_init__(self) -> None:
         require_finite(self)
         require_in(self.max_opening_m, "max_opening_m", 0, GRIPPER_MAX_OPENING_M, low_open=True)
+        # 1 mm/s would make a pre-shape minutes long; no two-finger gripper opens at 10 m/s.
+        require_in(self.finger_speed_m_s, "finger_speed_m_s", 1e-3, 10.0)
         # Fingers that close this much past where they held an object have lost it; less than
         # half the opening, or a held object could never be told from an empty grip.
         require_in(
