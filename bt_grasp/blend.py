@@ -29,7 +29,6 @@ object.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -139,13 +138,7 @@ def _approach_into(
             return traj
         # The same motion slower; the descent's entry velocity stays what it is, so a slowed
         # limit below it ends the tries (Ruckig refuses).
-        k = cap * TCP_SPEED_MARGIN / peak
-        lim = dataclasses.replace(
-            lim,
-            velocity_rad_s=lim.velocity_rad_s * k,
-            acceleration_rad_s2=lim.acceleration_rad_s2 * k**2,
-            jerk_rad_s3=lim.jerk_rad_s3 * k**3,
-        )
+        lim = lim.slowed(cap * TCP_SPEED_MARGIN / peak)
         if np.any(np.abs(dq_goal) > lim.velocity_rad_s) or np.any(np.abs(ddq_goal) > lim.acceleration_rad_s2):
             return None
     return None

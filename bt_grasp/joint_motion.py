@@ -75,6 +75,16 @@ class JointLimits:
             jerk_rad_s3=arm.jerk_rad_s3 * j,
         )
 
+    def slowed(self, k: float) -> JointLimits:
+        """The same motion run ``k`` times as fast (k < 1: slower): velocity by k,
+        acceleration by k^2, jerk by k^3; the position limits as they are."""
+        return dataclasses.replace(
+            self,
+            velocity_rad_s=self.velocity_rad_s * k,
+            acceleration_rad_s2=self.acceleration_rad_s2 * k**2,
+            jerk_rad_s3=self.jerk_rad_s3 * k**3,
+        )
+
     def dynamics(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(velocity, acceleration, jerk) limits: JointTrajectory.planned_limits."""
         return (self.velocity_rad_s.copy(), self.acceleration_rad_s2.copy(), self.jerk_rad_s3.copy())
@@ -233,13 +243,7 @@ def plan_joint_motion(
         peak = peak_tcp_speed_m_s(tcp, out)
         if peak <= cap * TCP_SPEED_MARGIN:
             return out
-        k = cap * TCP_SPEED_MARGIN / peak
-        lim = dataclasses.replace(
-            lim,
-            velocity_rad_s=lim.velocity_rad_s * k,
-            acceleration_rad_s2=lim.acceleration_rad_s2 * k**2,
-            jerk_rad_s3=lim.jerk_rad_s3 * k**3,
-        )
+        lim = lim.slowed(cap * TCP_SPEED_MARGIN / peak)
         out = _plan_joint_motion(q_start, q_goal, cfg, dt_s, lim)
     if peak_tcp_speed_m_s(tcp, out) > cap:
         raise MotionError(f"joint motion: the TCP would move faster than {cap} m/s however it is slowed")
