@@ -209,10 +209,10 @@ class Move(_ArmMotion):
     re-planned from the arm's reading when it has drifted more than ``tree.replan_tolerance_rad``
     from the segment's start.
 
-    The approach follows the plan's approach run on into the descent when there is one
-    (PickPlan.approach_descend, bt_grasp.blend); drifted, it goes to the point above the grasp
-    instead (where the unblended descent starts), never straight to the grasp. Given
-    ``gripper``, a blended approach watches the fingers: from ``PRESHAPE_CHECK_LEAD_S`` before
+    Given ``gripper``, the approach follows the plan's approach run on into the descent when
+    there is one (PickPlan.approach_descend, bt_grasp.blend); drifted, it goes to the point
+    above the grasp instead (where the unblended descent starts), never straight to the grasp.
+    A blended approach watches the fingers: from ``PRESHAPE_CHECK_LEAD_S`` before
     the descent begins they must be pre-shaped, at the pre-shape opening (within
     ``gripper.hold_width_tolerance_m``) or done moving without a fault (the pre-shape's own
     node fails a move that ended elsewhere), else the arm is stopped above the object and the
@@ -249,10 +249,11 @@ class Move(_ArmMotion):
         if stored is None:
             return f"no {self.segment} trajectory planned"
         q = self.q_now()
-        blended = plan.approach_descend if self.segment == "approach" else None
+        # A blend only with the fingers watched (the gripper config): without it, the stop above
+        # the object is where the pre-shape is waited for.
+        blended = plan.approach_descend if self.segment == "approach" and self.gripper_cfg else None
         if blended is not None and starts_at(blended, q, self.replan_tolerance_rad):
-            if self.gripper_cfg is not None:
-                self.descent_starts_s = plan.descent_starts_s
+            self.descent_starts_s = plan.descent_starts_s
             return blended
         if starts_at(stored, q, self.replan_tolerance_rad):
             return stored

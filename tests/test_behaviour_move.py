@@ -248,6 +248,16 @@ def test_fingers_done_moving_let_a_blended_approach_go_down_whatever_width_they_
     assert tick_until_done(approach, cell.clock, max_ticks=20000)[0] == Status.SUCCESS
 
 
+def test_without_the_gripper_config_the_approach_stops_above_the_grasp(solvers):
+    # Nothing would watch the fingers: the unblended approach, the descent after it.
+    arm, cell = arm_and_cell()
+    plan = blended_plan(cell, solvers)
+    approach = Move("Approach", "approach", CFG.motion, CFG.tree)
+    approach.setup(cell=cell, **solvers)
+    assert tick(approach) == Status.RUNNING
+    assert arm.trajectories[-1] is plan.approach
+
+
 def test_a_drifted_blended_approach_goes_to_the_point_above_the_grasp_not_down(solvers):
     arm, cell = arm_and_cell()
     plan = blended_plan(cell, solvers)
