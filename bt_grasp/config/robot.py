@@ -139,8 +139,7 @@ class MotionConfig:
     # fingers at 47.1 mm, 8.4 mm narrower than where they held it; at 0.7 the tennis ball
     # 5.1 mm), which the release takes for an object pushed out of the fingers. The speed is
     # 0.3 too: at 0.7 (the acceleration 0.3) the carry to the bin takes 1.0 s less, but the
-    # can of tests/test_sim_grasp.py slides out in the lift and a tennis ball carried alone is
-    # pushed out of the pads at the release.
+    # can of tests/test_sim_grasp.py slides out in the lift and a run of one tennis ball drops it.
     velocity_scale: float = 0.7
     acceleration_scale: float = 0.7
     jerk_scale: float = 0.7
