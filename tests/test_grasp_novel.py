@@ -114,7 +114,7 @@ def _plain_walk(obj, occupancy, cfg):
     """Every pair of the pool swept, then the plain best-first distinct walk."""
     pairs = novel.novel_pairs(obj, cfg)
     order = np.argsort(-novel._bounds(pairs, cfg), kind="stable")[: cfg.choice_pool]
-    feasible, terms, _ = novel._sweep(pairs, order, occupancy, cfg)
+    feasible, terms, _ = novel.swept_terms(pairs, order, occupancy, cfg)
     scores = choice_score(terms, cfg.choice_weights)
     ranked = sorted((-scores[x], int(order[x])) for x in np.flatnonzero(feasible))
     t = pairs.table

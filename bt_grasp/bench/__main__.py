@@ -15,6 +15,7 @@ BENCH_MODULES = (
     "ik",
     "plan",
     "silhouettes",
+    "ceiling",
     "tree",
     "motion",
     "view",

@@ -164,7 +164,7 @@ def _novel_pairs_compiled(obj: DetectedObject, cfg: GraspConfig) -> tuple[NovelP
     return NovelPairs(table, cols[10], cols[11], cols[12], cols[13]), cols[14]
 
 
-def _sweep(pairs: NovelPairs, idx: np.ndarray, occupancy: np.ndarray | Occupancy, cfg: GraspConfig):
+def swept_terms(pairs: NovelPairs, idx: np.ndarray, occupancy: np.ndarray | Occupancy, cfg: GraspConfig):
     """(feasible, terms (K, 5), opening_px) of the pairs idx: steps 2 and 3's exact terms."""
     t = pairs.table
     p1 = t.points.take(t.i.take(idx), axis=0)
@@ -255,7 +255,7 @@ def _walk_numpy(
         idx = order[swept : min(swept + batch, n if swept >= cfg.choice_pool else cfg.choice_pool)]
         swept += len(idx)
         batch *= 2
-        feasible, terms, opening = _sweep(pairs, idx, occupancy, cfg)
+        feasible, terms, opening = swept_terms(pairs, idx, occupancy, cfg)
         scores = choice_score(terms, cfg.choice_weights)
         for x in np.flatnonzero(feasible).tolist():
             ready.append((-float(scores[x]), int(idx[x]), tuple(terms[x].tolist()), float(opening[x])))
