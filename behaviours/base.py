@@ -147,5 +147,12 @@ def report_loss(node: CellMixin, where: str, reason: str) -> None:
     adds this one. The node must declare LOSS_WRITES and LOSS_READS."""
     node.set(keys.OUTCOME_LOST, where)
     node.set(keys.OUTCOME_CAUSE, CAUSE_DROPPED)
+    add_to_reason(node, reason)
+
+
+def add_to_reason(node: CellMixin, text: str) -> None:
+    """The failure's reason goes on with ``text``, named by the node (what happened after the
+    failure was decided: a loss, a recovery's carry). The node must write the failure report
+    and read ``/outcome/reason``."""
     before = node.get(keys.OUTCOME_REASON) or ""
-    node.set(keys.OUTCOME_REASON, f"{before}; {node.name}: {reason}" if before else f"{node.name}: {reason}")
+    node.set(keys.OUTCOME_REASON, f"{before}; {node.name}: {text}" if before else f"{node.name}: {text}")

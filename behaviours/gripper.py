@@ -101,6 +101,38 @@ class OpenGripper(_GripperMotion):
         self.cell.gripper.open(self.width_m())
 
 
+def holds_object(node: CellBehaviour, gripper: GripperConfig) -> bool:
+    """Whether the fingers still hold what a close held (``/gripper/held_width_m``): the taxels
+    and the fingers' width do not say it is gone (:func:`~bt_grasp.grip_evidence.judge_hold`)."""
+    state = node.cell.gripper.state()
+    held = node.get(keys.GRIPPER_HELD_WIDTH)
+    g = gripper
+    verdict = judge_hold(
+        pad_forces(state), g.contact_threshold_n, float(state.width_m), held, g.hold_width_tolerance_m
+    )
+    return held is not None and verdict != LOST
+
+
+class HoldingObject(CellBehaviour):
+    """Condition: SUCCESS while the fingers hold the attempt's object and the gripper reports
+    no fault (after an arm fault, the recovery then carries it on to the bin instead of
+    opening where the arm stopped); FAILURE otherwise."""
+
+    READS = (keys.GRIPPER_HELD_WIDTH,)
+
+    def __init__(self, name: str, gripper: GripperConfig) -> None:
+        super().__init__(name)
+        self.gripper_cfg = gripper
+
+    def update(self) -> Status:
+        fault = self.cell.gripper.state().fault
+        if fault:
+            return self.fail_quietly(f"the gripper reports a fault ({fault}): not carrying on")
+        if not holds_object(self, self.gripper_cfg):
+            return self.fail_quietly("the fingers hold nothing")
+        return self.ok("the fingers still hold the object")
+
+
 class OpenAndAccount(OpenGripper):
     """Open the fingers fully where the arm stopped (a recovery's open), and say what it let go.
 
@@ -125,13 +157,7 @@ class OpenAndAccount(OpenGripper):
         self.drop_zones = self.require(kwargs, "drop_zones")
 
     def initialise(self) -> None:
-        g = self.gripper_cfg
-        state = self.cell.gripper.state()
-        held = self.get(keys.GRIPPER_HELD_WIDTH)
-        verdict = judge_hold(
-            pad_forces(state), g.contact_threshold_n, float(state.width_m), held, g.hold_width_tolerance_m
-        )
-        self.held_at_start = held is not None and verdict != LOST
+        self.held_at_start = holds_object(self, self.gripper_cfg)
         super().initialise()
 
     def update(self) -> Status:

@@ -28,7 +28,7 @@ MOTION_PICK = "/motion/pick"  # the PickPlan of the current grasp
 MOTION_IK_TRIES = "/motion/ik_tries"  # PlanApproach calls for the current grasp
 MOTION_RELEASES = "/motion/releases"  # objects released in the bin this session
 MOTION_FELL = "/motion/fell_xy_m"  # where the object fell out of the fingers over the belt (None: it did not)
-MOTION_IN_BIN = "/motion/fell_into_bin"  # the object fell out of the fingers over the bin
+MOTION_IN_BIN = "/motion/fell_into_bin"  # the object is in the bin: released there, or fell out over it
 
 # --------------------------------------------------------------------------- /gripper
 GRIPPER_CONTACT = "/gripper/contact"  # both pads above the threshold at the last check
@@ -110,8 +110,8 @@ KEYS: tuple[KeyInfo, ...] = (
     KeyInfo(
         MOTION_IN_BIN,
         "bool",
-        "the object left the fingers over the bin, outside the release: it lies in the bin (the"
-        " count of the belt expects it gone)",
+        "the object is in the bin: released there, or it left the fingers over the bin (the count"
+        " of the belt after a failure expects it gone)",
     ),
     KeyInfo(GRIPPER_CONTACT, "bool", "both pads above contact_threshold_n at the last check"),
     KeyInfo(GRIPPER_PAD_FORCES, "tuple[float, float]", "the pads' total forces (N) at the last check"),

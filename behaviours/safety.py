@@ -90,6 +90,18 @@ class RecoverArm(CellBehaviour):
         return self.running(f"recover try {self.tries}/{n} failed, trying again")
 
 
+class ArmNotFaulted(CellBehaviour):
+    """Condition: SUCCESS while the arm reports no fault. In the recovery, a step that failed
+    because the arm faulted again must not be followed by the fallback's open where the arm
+    stopped: the recovery's Retry stops and recovers the arm first."""
+
+    def update(self) -> Status:
+        fault = self.cell.arm.state().fault
+        if fault:
+            return self.fail_quietly(f"the arm faulted again ({fault})")
+        return self.ok("the arm reports no fault")
+
+
 class ClearFault(CellBehaviour):
     """Clear the latched fault once the recovery is done (the guard passes again)."""
 

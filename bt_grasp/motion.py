@@ -99,14 +99,14 @@ def pick_heights_m(kin: KinematicsConfig) -> tuple[float, float, float]:
     return kin.belt_height_m + kin.approach_height_m, z_grasp, z_grasp + kin.lift_height_m
 
 
-VERTICAL_TARGETS = ("grasp", "back_off", "clear", "lift")
+VERTICAL_TARGETS = ("grasp", "back_off", "clear", "lift", "lift_clear")
 
 
 def vertical_kind(target: str) -> str:
-    """The kind of motion (MotionConfig.scales) of a vertical move to ``target``: the lift
-    raises the object in the fingers ("carry"); the others move the empty gripper by the
+    """The kind of motion (MotionConfig.scales) of a vertical move to ``target``: the lifts
+    raise the object in the fingers ("carry"); the others move the empty gripper by the
     object ("near")."""
-    return "carry" if target == "lift" else "near"
+    return "carry" if target in ("lift", "lift_clear") else "near"
 
 
 def vertical_goal_m(target: str, z_now_m: float, kin: KinematicsConfig, back_off_m: float) -> float | None:
@@ -114,7 +114,9 @@ def vertical_goal_m(target: str, z_now_m: float, kin: KinematicsConfig, back_off
 
     ``target``: "grasp" (down to the grasp height), "back_off" (up ``back_off_m``, the
     gripper's back-off), "lift" (the lift height above the grasp), "clear" (up to the
-    approach height; None when the TCP is already there, within the IK's position tolerance).
+    approach height; None when the TCP is already there, within the IK's position tolerance),
+    "lift_clear" (up to the lift height, the same way: an object in the fingers after a fault
+    stopped the arm between the grasp and the bin).
     """
     z_above, z_grasp, z_lift = pick_heights_m(kin)
     if target == "grasp":
@@ -125,6 +127,8 @@ def vertical_goal_m(target: str, z_now_m: float, kin: KinematicsConfig, back_off
         return z_lift
     if target == "clear":
         return z_above if z_now_m < z_above - kin.position_tolerance_m else None
+    if target == "lift_clear":
+        return z_lift if z_now_m < z_lift - kin.position_tolerance_m else None
     raise PlanningError(f"vertical_goal_m: unknown target {target!r} (valid: {', '.join(VERTICAL_TARGETS)})")
 
 

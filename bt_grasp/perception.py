@@ -90,7 +90,7 @@ class Occupancy:
 @dataclass(frozen=True, eq=False)
 class PerceptionResult:
     objects: tuple[DetectedObject, ...]  # sorted by centroid u (leftmost first)
-    target_id: int | None  # the leftmost object; None when there is none
+    target_id: int | None  # the leftmost object (ScenePlanner: the leftmost not skipped); None: none
     occupancy_box: Occupancy  # the binary image after the opening (what the planner reads)
 
     @functools.cached_property

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -134,20 +134,27 @@ class ScenePlanner:
         target = scene.perception.target()
         if not skipped_xy or target is None or not self._is_skipped(target, skipped_xy, skip_radius_m):
             return scene
-        # The leftmost object was given up on: plan the leftmost one that was not.
+        # The leftmost object was given up on: plan the leftmost one that was not. The target
+        # is then that one (the belt's count after a failure leaves out the object the attempt
+        # put in the bin by this id).
         for obj in scene.perception.objects:  # sorted leftmost first
             if not self._is_skipped(obj, skipped_xy, skip_radius_m):
-                plan = plan_object(obj, scene.perception, self.cfg, self.method)
+                perception = replace(scene.perception, target_id=obj.id)
+                plan = plan_object(obj, perception, self.cfg, self.method)
                 robot, candidates = robot_grasps(plan, self.calibration)
                 return ScenePlan(
-                    perception=scene.perception,
+                    perception=perception,
                     plan=plan,
                     robot=robot,
                     robot_candidates=candidates,
                     timing_ms=scene.timing_ms,
                 )
         return ScenePlan(
-            perception=scene.perception, plan=None, robot=None, robot_candidates=(), timing_ms=scene.timing_ms
+            perception=replace(scene.perception, target_id=None),
+            plan=None,
+            robot=None,
+            robot_candidates=(),
+            timing_ms=scene.timing_ms,
         )
 
     def _is_skipped(

@@ -53,7 +53,7 @@ def test_the_tree_builds_from_the_default_config_where_py_trees_tools_look():
 
     default = [(type(n).__name__, n.name) for n in bt_grasp.trees.create_root().iterate()]
     assert default == [(type(n).__name__, n.name) for n in create_root(CellConfig()).iterate()]
-    assert len(default) == 114  # with the Parallels of the approach and the place, the look-ahead
+    assert len(default) == 123  # with the Parallels of the approach and the place, the look-ahead
 
 
 @pytest.mark.usefixtures("clean_blackboard")

@@ -8,7 +8,8 @@ import pytest
 from py_trees.common import Status
 
 from bt_grasp.behaviours import keys
-from bt_grasp.behaviours.motion import Lift, MoveVertical
+from bt_grasp.behaviours.carry import Lift
+from bt_grasp.behaviours.motion import MoveVertical
 from bt_grasp.behaviours.testing import tick, tick_until_done
 from bt_grasp.config import CellConfig
 from bt_grasp.drivers.testing import ManualClock, MockArm, MockGripper, contact_taxels, mock_cell

@@ -8,8 +8,9 @@ import pytest
 from py_trees.common import Status
 
 from bt_grasp.behaviours import keys
+from bt_grasp.behaviours.carry import Lift
 from bt_grasp.behaviours.gripper import preshape_width_m
-from bt_grasp.behaviours.motion import Descend, Lift, Move, MoveToPose, MoveVertical, PlanApproach
+from bt_grasp.behaviours.motion import Descend, Move, MoveToPose, MoveVertical, PlanApproach
 from bt_grasp.behaviours.testing import tick, tick_until_done
 from bt_grasp.config import CellConfig
 from bt_grasp.datatypes import RobotGrasp

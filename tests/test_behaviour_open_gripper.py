@@ -9,6 +9,7 @@ from py_trees.common import Status
 from bt_grasp.behaviours.gripper import OpenGripper
 from bt_grasp.behaviours.testing import tick
 from bt_grasp.config import CellConfig
+from bt_grasp.datatypes import MotionStatus
 from bt_grasp.drivers.testing import MockGripper, mock_cell
 
 CFG = CellConfig()
@@ -85,3 +86,37 @@ def test_preshape_opens_to_the_planned_opening_when_the_grasp_has_one():
     )
     tick(b)
     assert gripper.called("open") == [(pytest.approx(0.041),), (CFG.gripper.max_opening_m,)]
+
+
+def _holding(gripper: MockGripper, held_width_m):
+    from bt_grasp.behaviours import keys
+    from bt_grasp.behaviours.gripper import HoldingObject
+
+    py_trees.blackboard.Blackboard.storage[keys.GRIPPER_HELD_WIDTH] = held_width_m
+    b = HoldingObject("Still holding?", CFG.gripper)
+    b.setup(cell=mock_cell(gripper=gripper))
+    return tick(b), b.feedback_message
+
+
+def _closed_on_contact() -> MockGripper:
+    gripper = MockGripper()
+    gripper.close(CFG.gripper.close_force_n)  # the script's default: it meets the object
+    while gripper.poll() is MotionStatus.RUNNING:
+        pass
+    return gripper
+
+
+def test_a_recovery_carries_on_only_what_the_fingers_still_hold_on_a_healthy_gripper():
+    gripper = _closed_on_contact()
+    held = gripper.state().width_m
+    assert _holding(gripper, held) == (Status.SUCCESS, "the fingers still hold the object")
+    # No close has held anything in this attempt: nothing to carry.
+    assert _holding(gripper, None)[0] == Status.FAILURE
+    # The fingers closed through where they held it: it is gone.
+    gripper.set_state(width_m=0.0, taxels_n=0.0)
+    assert _holding(gripper, held) == (Status.FAILURE, "the fingers hold nothing")
+    # A faulted gripper is not trusted with a carry, whatever its readings say.
+    gripper = _closed_on_contact()
+    gripper.inject_fault("finger jammed")
+    status, text = _holding(gripper, gripper.state().width_m)
+    assert status == Status.FAILURE and "finger jammed" in text

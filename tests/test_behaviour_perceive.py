@@ -68,8 +68,13 @@ def test_a_skipped_object_is_passed_over_for_the_next_one():
     BB.storage[keys.PERCEPTION_SKIPPED] = ((float(x), float(y)),)
     b, _ = perceive([belt_frame(CFG, [LEFT, RIGHT])])
     assert tick(b) == Status.SUCCESS
-    u, _ = BB.storage[keys.PERCEPTION_SCENE].plan.best.center_px
+    scene = BB.storage[keys.PERCEPTION_SCENE]
+    u, _ = scene.plan.best.center_px
     assert abs(u - 1300) < 10
+    # The target is the object planned for, not the skipped leftmost one: the belt's count
+    # after a failure leaves out, by this id, the object the attempt put in the bin.
+    target = scene.perception.target()
+    assert target is not None and abs(target.centroid_px[0] - 1300) < 10
     BB.storage[keys.PERCEPTION_SKIPPED] = ((float(x), float(y)),)
     b, _ = perceive([belt_frame(CFG, [LEFT])])
     assert tick(b) == Status.FAILURE and b.feedback_message == "no object on the belt (1 seen, all skipped)"

@@ -116,10 +116,10 @@ def test_depth_folds_subtrees_into_one_node(tmp_path, capsys):
         "    --> Start attempt",
         "    [o] Attempt",
         "        [-] Guarded pick [+86]",
-        "        {-} Arm fault recovery [+22]",
+        "        {-} Arm fault recovery [+31]",
         "    --> Record outcome",
     ]
-    assert 86 + 22 + 6 == len(NAMES)
+    assert 86 + 31 + 6 == len(NAMES)
     out = tmp_path / "top.svg"
     assert main(["tree", "--format", "svg", "--depth", "2", "--out", str(out)]) == 0
     texts = [t for t, _ in _svg_texts(out)]

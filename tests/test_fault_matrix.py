@@ -64,14 +64,15 @@ def test_the_all_faults_run_has_no_false_success(issue_run):
     assert all(t.landed for r, t in zip(issue_run.records, issue_run.truths) if r.succeeded)
 
 
-def test_the_all_faults_run_reports_every_lost_object_with_where(issue_run):
-    assert issue_run.lost >= 1 and issue_run.unreported_losses == 0
+def test_the_all_faults_run_loses_nothing_and_says_where_each_object_went(issue_run):
+    # Its losses were objects a fault recovery's open let fall where the arm stopped (a wood
+    # block beside the belt, never reported). Now an object still in the fingers after a fault
+    # is carried on to the bin and let go there; the pick stays a failure.
+    assert issue_run.lost == 0 and issue_run.unreported_losses == 0
+    carried = [r for r in issue_run.records if "still in the fingers, was let go in the bin" in r.message]
+    assert carried and all(not r.succeeded and r.failure_cause == "arm_fault" for r in carried)
     dropped = [r for r in issue_run.records if r.failure_cause == CAUSE_DROPPED]
     assert len(dropped) == issue_run.lost
-    # the fault recovery's open let the object fall where neither the belt nor the bin is
-    assert any(
-        "Open gripper: the fingers opened on the object away from the belt" in r.message for r in dropped
-    )
     assert all(" m in " in r.message for r in dropped)  # base-frame position and the step
 
 
@@ -92,7 +93,9 @@ MATRIX_BELT = "sponge:4,tennis_ball:3"
 @pytest.mark.parametrize(("label", "faults"), MATRIX, ids=[label for label, _ in MATRIX])
 def test_fault_matrix_row(label, faults, solvers):
     v = run_row(faults, seeds=[7], belt=parse_objects(MATRIX_BELT, 4), solvers=solvers)
-    assert v.attempts >= 2
+    # A session stops when the fault recovery gives up (a fault in each of its tries, which at
+    # arm_reflex=0.6 can end it after its first attempt); otherwise it makes two picks an object.
+    assert v.attempts >= (1 if "arm_reflex" in faults else 2)
     assert v.false_successes == 0, v.contradictions
     assert v.unreported_losses == 0, v.contradictions
     assert v.contradictions == []

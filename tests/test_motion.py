@@ -25,6 +25,8 @@ from bt_grasp.motion import (
     plan_pick,
     plan_place,
     plan_vertical,
+    vertical_goal_m,
+    vertical_kind,
 )
 from bt_grasp.robot_model import (
     PANDA_MAX_ACCELERATION_RAD_S2,
@@ -384,3 +386,17 @@ def test_the_motion_benchmark_compares_both_postures(capsys):
     assert two["pick_motion_s"]["max"] <= near["pick_motion_s"]["max"] + 1e-9
     assert two["pick_motion_s"]["mean"] <= near["pick_motion_s"]["mean"] + 1e-9
     assert 0 <= report["pick_and_place_slower_with_two_postures"] <= report["picks_compared"]
+
+
+def test_the_held_clear_rises_to_the_lift_height_only_from_below_it():
+    kin = CellConfig().kinematics
+    z_above, z_grasp, z_lift = pick_heights_m(kin)
+    assert z_grasp < z_lift
+    # Stopped mid-lift, the object in the fingers: up to the lift height, at the carry's scales.
+    assert vertical_goal_m("lift_clear", (z_grasp + z_lift) / 2, kin, 0.0) == z_lift
+    assert vertical_kind("lift_clear") == vertical_kind("lift") == "carry"
+    # At or above it (on the way to the bin): no move, where "lift" would go back down to it.
+    assert vertical_goal_m("lift_clear", z_lift, kin, 0.0) is None
+    assert vertical_goal_m("lift_clear", z_lift + 0.1, kin, 0.0) is None
+    assert vertical_goal_m("lift", z_lift + 0.1, kin, 0.0) == z_lift
+    assert vertical_kind("clear") == "near"

@@ -226,6 +226,139 @@ def test_arm_faults_mid_motion_then_the_tree_recovers_to_the_safe_pose(solvers):
     assert records2[0].outcome == "success"
 
 
+def _fault_while(name: str, faults: int = 1, after_ticks: int = 5):
+    """A hook that strikes the arm with a reflex ``after_ticks`` ticks into the run of the node
+    ``name``, for the first ``faults`` runs of it (one a run)."""
+    state = {"ticks": 0, "faults": 0, "struck": False}
+
+    def hook(root, cell):
+        running = node(root, name).status == Status.RUNNING
+        if not running:
+            state["ticks"], state["struck"] = 0, False
+            return
+        state["ticks"] += 1
+        if state["faults"] < faults and not state["struck"] and state["ticks"] == after_ticks:
+            cell.arm.inject_fault("reflex: cartesian_reflex")
+            state["faults"] += 1
+            state["struck"] = True
+
+    return hook, state
+
+
+def _opens_where(cell, solver):
+    """Log the TCP's (x, y) at every gripper open (base frame)."""
+    where = []
+    real_open = cell.gripper.open
+
+    def open_(*args, **kwargs):
+        p, _ = solver.fk(cell.arm.state().q_rad)
+        where.append((float(p[0]), float(p[1])))
+        return real_open(*args, **kwargs)
+
+    cell.gripper.open = open_
+    return where
+
+
+def _over_bin(xy) -> bool:
+    bx, by, _ = CFG.tree.place_position_m
+    return abs(xy[0] - bx) <= 2 * CFG.tree.place_spread_m and abs(xy[1] - by) <= 2 * CFG.tree.place_spread_m
+
+
+def test_an_arm_fault_during_the_carry_takes_the_held_object_on_to_the_bin(solvers):
+    cell = cell_with([True])
+    hook, state = _fault_while("Place")
+    opens = _opens_where(cell, solvers["solver"])
+    root, records, seen = drive(cell, solvers, hook=hook)
+    assert state["faults"] == 1
+    # A failure (a fault struck the pick), but nothing lost: the fingers did not open where the
+    # arm stopped between the belt and the bin, they opened over the bin.
+    assert (records[0].outcome, records[0].failure_cause) == ("failure", "arm_fault")
+    assert "the object, still in the fingers, was let go in the bin" in records[0].message
+    assert BB.storage[keys.OUTCOME_LOST] == "" and BB.storage[keys.MOTION_IN_BIN] is True
+    assert Status.SUCCESS in seen["Carry on to the bin"] and Status.SUCCESS not in seen["Mark success"]
+    names = cell.arm.call_names()
+    assert names.index("inject_fault") < names.index("stop") < names.index("recover")
+    # The opens: the ready pose's and the pre-shape's (both at the ready pose), then the bin's.
+    assert len(opens) == 3 and _over_bin(opens[-1]), opens
+    assert not any(_over_bin(xy) for xy in opens[:-1])
+    assert np.allclose(cell.arm.state().q_rad, CFG.motion.home_q_rad, atol=1e-6)
+
+
+def test_a_fault_again_on_the_way_to_the_bin_recovers_and_carries_on(solvers):
+    cell = cell_with([True])
+    first, _ = _fault_while("Place")
+    again, state = _fault_while("Carry on to the bin", after_ticks=3)
+    opens = _opens_where(cell, solvers["solver"])
+
+    def hook(root, cell):
+        first(root, cell)
+        again(root, cell)
+
+    root, records, seen = drive(cell, solvers, hook=hook)
+    assert state["faults"] == 1
+    assert cell.arm.call_names().count("recover") == 2
+    # The second fault failed the carry, not into the fallback's open where the arm stopped:
+    # the recovery began again and the object went into the bin.
+    assert Status.FAILURE in seen["Carry on to the bin"] and Status.SUCCESS in seen["Carry on to the bin"]
+    assert Status.FAILURE in seen["Arm not faulted?"]
+    assert len(opens) == 3 and _over_bin(opens[-1]), opens  # the ready pose's, the pre-shape's, the bin's
+    assert "let go in the bin" in records[0].message and BB.storage[keys.OUTCOME_LOST] == ""
+
+
+def test_after_an_arm_fault_with_nothing_in_the_fingers_they_open_where_the_arm_stopped(solvers):
+    cell = cell_with([True])
+    hook, _ = _fault_while("Place")
+
+    def slip_then_fault(root, c):
+        if node(root, "Place").status == Status.RUNNING and c.gripper.state().width_m > 0.0:
+            # The object slipped out as the fault struck: silent pads, closed fingers.
+            hook(root, c)
+            if c.arm.state().fault:
+                c.gripper.set_state(width_m=0.0, taxels_n=0.0)
+
+    root, records, seen = drive(cell, solvers, hook=slip_then_fault)
+    assert records[0].outcome == "failure"
+    assert Status.FAILURE in seen["Still holding?"] and Status.SUCCESS in seen["Or open here"]
+    assert "let go in the bin" not in records[0].message
+
+
+class BinOutOfReach:
+    """A real IKSolver that, once ``shut`` is set, cannot solve at the bin (as if something
+    stood in the way there): an injected fake, not a patch."""
+
+    def __init__(self, real) -> None:
+        self.real = real
+        self.shut = False
+
+    def __getattr__(self, name):
+        return getattr(self.real, name)
+
+    def solve(self, x_m, y_m, z_m, yaw_rad, q_seed, **kwargs):
+        if self.shut and _over_bin((x_m, y_m)):
+            return IKResult(False, np.asarray(q_seed, dtype=float), "no_convergence", 0.01, 0.0, 0, yaw_rad)
+        return self.real.solve(x_m, y_m, z_m, yaw_rad, q_seed, **kwargs)
+
+
+def test_when_the_bin_is_out_of_reach_after_a_fault_the_open_where_the_arm_stopped_is_a_loss(solvers):
+    # Half-way to the bin (1.2 s into a carry of about 2.9 s), over neither the belt nor the bin.
+    cell = cell_with([True])
+    solver = BinOutOfReach(solvers["solver"])
+    fault, state = _fault_while("Place", after_ticks=120)
+
+    def hook(root, c):
+        fault(root, c)
+        solver.shut = solver.shut or state["faults"] > 0
+
+    opens = _opens_where(cell, solvers["solver"])
+    root, records, seen = drive(cell, {**solvers, "solver": solver}, hook=hook)
+    assert Status.FAILURE in seen["Carry it to the bin"] and Status.SUCCESS in seen["Or open here"]
+    assert (records[0].outcome, records[0].failure_cause) == ("failure", "dropped")
+    x, y = opens[-1]
+    assert not _over_bin((x, y))
+    assert "the fingers opened on the object away from the belt" in records[0].message
+    assert f"({x:.3f}, {y:.3f}" in records[0].message  # where, in the base frame
+
+
 def test_object_lost_during_lift_stops_and_re_perceives(solvers):
     cell = cell_with([True, True])
     dropped = []

@@ -37,9 +37,11 @@ Shape (recoveries are the later children of Selectors, in the order they are tri
                 Mark success
             Skip object                     safe?, open, retreat, say why (the last failure's cause);
                                             the object stays for another try after a transient one
-        Arm fault recovery                  (fault latched) Retry: stop, recover, open, retreat,
-                                            clear the latch; an external stop halts it
-                                            (an object the open lets fall off the belt: "dropped")
+        Arm fault recovery                  (fault latched) Retry: stop, recover, carry an object
+                                            still held on to the bin and open there (else open
+                                            where the arm stopped), retreat, clear the latch; an
+                                            external stop halts it (an object the open lets fall
+                                            off the belt: "dropped"; a new fault on the way: again)
       Record outcome
 
 A failed pick is never a success: only Mark success, after Lift and Place, decides "success",
@@ -60,10 +62,12 @@ from py_trees.decorators import FailureIsSuccess
 
 from bt_grasp.behaviours import keys
 from bt_grasp.behaviours.base import CAUSE_ARM_FAULT, CAUSE_CONVEYOR, CAUSE_GRIPPER, CAUSE_IK, CellMixin
+from bt_grasp.behaviours.carry import Lift, Place, PlaceAfterFault, RiseHolding
 from bt_grasp.behaviours.conveyor import AdvanceConveyor, ConveyorHelps
 from bt_grasp.behaviours.gate import StabilityGate
 from bt_grasp.behaviours.gripper import (
     CloseGripper,
+    HoldingObject,
     OpenAndAccount,
     OpenGripper,
     TactileCheck,
@@ -72,11 +76,9 @@ from bt_grasp.behaviours.gripper import (
 from bt_grasp.behaviours.lookahead import LookAhead, SeenAheadOr
 from bt_grasp.behaviours.motion import (
     Descend,
-    Lift,
     Move,
     MoveToPose,
     MoveVertical,
-    Place,
     PlanApproach,
     RiseClear,
 )
@@ -93,7 +95,15 @@ from bt_grasp.behaviours.outcome import (
     StartAttempt,
 )
 from bt_grasp.behaviours.perception import ConsistencyCheck, NextBestGrasp, Perceive
-from bt_grasp.behaviours.safety import ClearFault, FaultLatched, NotStopped, RecoverArm, SafetyGuard, StopArm
+from bt_grasp.behaviours.safety import (
+    ArmNotFaulted,
+    ClearFault,
+    FaultLatched,
+    NotStopped,
+    RecoverArm,
+    SafetyGuard,
+    StopArm,
+)
 from bt_grasp.behaviours.timing import ClockTimeout
 from bt_grasp.config import CellConfig
 
@@ -322,10 +332,36 @@ def _look_for_fallen(name: str, cfg: CellConfig) -> FailureIsSuccess:
     return FailureIsSuccess(name, CheckNothingLost("Nothing lost?", cfg.tree, cfg.consistency))
 
 
+def _carry_or_release(cfg: CellConfig) -> Selector:
+    """After a fault: an object still in the fingers goes on to the bin (straight up to the lift
+    height first, where the fault stopped the arm below it) and is let go there; without one,
+    or when the bin cannot be reached, the fingers open where the arm stopped. A fault that
+    strikes again on the way fails this step instead of opening: the recovery's Retry stops
+    and recovers the arm, and comes back with the object still held."""
+    carry = Sequence(
+        "Carry it to the bin",
+        memory=True,
+        children=[
+            HoldingObject("Still holding?", cfg.gripper),
+            _timed(RiseHolding("Rise holding", cfg.kinematics, cfg.motion, cfg.gripper, cfg.tree), cfg),
+            _timed(
+                PlaceAfterFault("Carry on to the bin", cfg.kinematics, cfg.motion, cfg.gripper, cfg.tree), cfg
+            ),
+        ],
+    )
+    release = Sequence(
+        "Or open here",
+        memory=True,
+        children=[ArmNotFaulted("Arm not faulted?"), _release_here("Open gripper", cfg)],
+    )
+    return Selector("Carry on or open", memory=True, children=[carry, release])
+
+
 def arm_fault_recovery(cfg: CellConfig) -> Sequence:
-    """Stop, recover, open, retreat to the safe pose, clear the latch; again if a new fault
-    strikes during the recovery itself (up to ``tree.max_recover_attempts`` times). An
-    external stop, checked every tick, halts the recovery too."""
+    """Stop, recover, carry a held object on to the bin (or open where the arm stopped), retreat
+    to the safe pose, clear the latch; again if a new fault strikes during the recovery itself
+    (up to ``tree.max_recover_attempts`` times). An external stop, checked every tick, halts the
+    recovery too."""
     n = cfg.tree.max_recover_attempts
     steps = Sequence(
         "Stop, recover, retreat",
@@ -333,7 +369,7 @@ def arm_fault_recovery(cfg: CellConfig) -> Sequence:
         children=[
             StopArm("Stop arm"),
             RecoverArm("Recover arm", cfg.tree),
-            _release_here("Open gripper", cfg),
+            _carry_or_release(cfg),
             _retreat("Retreat to the safe pose", cfg),
             _look_for_fallen("Count the objects (best effort)", cfg),
             ClearFault("Clear fault"),

@@ -10,9 +10,9 @@ Sans with characters that font has.
 Shapes and colours are py_trees' (sequence: orange box, selector: cyan octagon, decorator:
 white ellipse, behaviour: grey ellipse, parallel: gold parallelogram); a composite without
 memory has a double border. The tree is laid out top-down; the children of a wide composite
-are staggered over ``STAGGER_RANKS`` rows (what graphviz's ``unflatten -l`` does), so that the
-103 nodes fit a landscape page. ``depth`` folds every subtree below that depth into its top
-node, labelled with the number of nodes it hides.
+are staggered over ``STAGGER_RANKS`` rows (what graphviz's ``unflatten -l`` does), and a panel
+wider than ``PANEL_LEAVES`` leaves is wrapped, so that the tree fits a page. ``depth`` folds
+every subtree below that depth into its top node, labelled with the number of nodes it hides.
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ PICTURE_FORMATS = ("dot", "svg", "png")
 FONT = "DejaVu Sans"
 STAGGER_MIN_CHILDREN = 4  # composites with more children than this are staggered
 STAGGER_RANKS = 2
-PANEL_LEAVES = 12  # a panel wider than this many leaves is wrapped: subtrees go to panels of their own
+PANEL_LEAVES = 11  # a panel wider than this many leaves is wrapped: subtrees go to panels of their own
 PANEL_COLUMNS = 2
 _STYLE = {  # kind -> (shape, fill colour): py_trees' dot_tree colours
     "sequence": ("box", "orange"),
