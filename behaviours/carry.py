@@ -12,6 +12,7 @@ from typing import Any
 
 from py_trees.common import Status
 
+from bt_grasp import joint_motion
 from bt_grasp import motion as core_motion
 from bt_grasp.attempts import DropZones, describe_loss
 from bt_grasp.behaviours import keys
@@ -113,12 +114,30 @@ class Lift(PickSegment):
 
 
 class RiseHolding(Lift):
-    """After a fault stopped the arm with the object in the fingers: straight up to the lift
-    height when below it (nothing to do above), at the carry's scales, watching the grasp as
-    :class:`Lift` does; the carry to the bin (:class:`Place`) follows from there."""
+    """After a fault stopped the arm with the object in the fingers: up to the lift height when
+    below it (nothing to do above), at the carry's scales, watching the grasp as :class:`Lift`
+    does; the carry to the bin (:class:`Place`) follows from there.
+
+    Straight up where it can; a fault can stop the arm in a posture from which the straight line
+    needs a posture change (as :class:`~bt_grasp.behaviours.motion.RiseClear` finds for the
+    empty gripper), and then the same rise goes in joint space to the pose above.
+    """
 
     SEGMENT = None  # planned from where the fault stopped the arm
     TARGET = "lift_clear"
+
+    def make(self) -> JointTrajectory | str | None:
+        straight = super().make()
+        if not isinstance(straight, str):
+            return straight
+        q = self.q_now()
+        p, yaw = self.solver.fk(q)
+        z_to = core_motion.vertical_goal_m(self.target, float(p[2]), self.kinematics_cfg, 0.0)
+        assert z_to is not None, "the straight rise was planned, so the TCP is below the lift height"
+        r = self.solver.solve(float(p[0]), float(p[1]), z_to, yaw, q)
+        if not r.ok:
+            return f"{straight}; in joint space: no configuration at z {z_to:.3f} m: IK {r.reason}"
+        return joint_motion.plan_joint_motion(q, r.q_rad, self.motion_cfg, tcp=self.solver, kind="carry")
 
 
 class Place(Lift):

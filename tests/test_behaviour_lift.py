@@ -117,3 +117,30 @@ def test_an_object_lost_over_the_bin_fell_into_it_a_slip_not_a_loss(at_grasp, so
     assert "over the bin at (0.307, " in b.feedback_message and "it fell into the bin" in b.feedback_message
     assert not BB.storage.get(keys.OUTCOME_LOST)
     assert at_grasp.arm.call_names()[-1] == "stop"
+
+
+def _rise_holding(cell, solvers, motion=CFG.motion):
+    from bt_grasp.behaviours.carry import RiseHolding
+
+    b = RiseHolding("Rise holding", CFG.kinematics, motion, CFG.gripper, CFG.tree)
+    b.setup(cell=cell, drop_zones=ZONES, **solvers)
+    return b
+
+
+def test_after_a_fault_the_held_object_rises_to_the_lift_height_in_joint_space_if_not_straight(
+    at_grasp, solvers
+):
+    import dataclasses
+
+    k = CFG.kinematics
+    z_lift = k.belt_height_m + k.grasp_height_m + k.lift_height_m
+    # A path tolerance no straight line meets: the rise goes in joint space, still watched.
+    strict = dataclasses.replace(CFG.motion, path_tolerance_m=1e-9)
+    b = _rise_holding(at_grasp, solvers, strict)
+    assert b.make() is not None and not isinstance(b.make(), str)
+    status, _ = tick_until_done(b, at_grasp.clock, max_ticks=5000)
+    assert status == Status.SUCCESS and b.feedback_message.startswith("lifted, still holding")
+    p, _ = solvers["solver"].fk(at_grasp.arm.state().q_rad)
+    assert p[2] == pytest.approx(z_lift, abs=Z_ATOL_M)
+    # At the lift height (or above it, on the way to the bin) there is nothing to do.
+    assert _rise_holding(at_grasp, solvers, strict).make() is None
