@@ -1,7 +1,9 @@
-"""Camera drivers: mono8 conversion rules, folder replay, OpenCV VideoCapture, GenICam on a fake."""
+"""Camera drivers: mono8 conversion rules, folder replay, OpenCV VideoCapture, GenICam on a fake;
+the live cameras' background reader on stand-ins for the device whose reads the test paces."""
 
 import importlib.util
 import signal
+import threading
 from types import SimpleNamespace
 
 import cv2
@@ -11,9 +13,15 @@ import pytest
 from bt_grasp.config import RealConfig
 from bt_grasp.drivers.mock import ManualClock
 from bt_grasp.drivers.real.camera import FolderCamera, HarvestersCamera, OpenCVCamera, make_camera, to_mono8
+from bt_grasp.drivers.testing.camera_standins import WAIT_S, Feed, LiveCapture, PacedAcquirer
 from bt_grasp.errors import DriverError
 
 JPEG_ATOL = 4  # grey levels: MJPG is lossy, flat frames stay within a few levels
+READ_TIMEOUT_S = 0.2  # the live cameras' timeout_s in the reader tests (they grab only when ready)
+
+
+def _reader_threads() -> list[threading.Thread]:
+    return [t for t in threading.enumerate() if t.name.startswith("camera reader")]
 
 
 # ----------------------------------------------------------------- conversion rules
@@ -118,29 +126,115 @@ def test_videocapture_refuses_a_source_it_cannot_open(tmp_path):
         OpenCVCamera(str(tmp_path / "missing.avi")).connect()
 
 
+def _live(feed: Feed, clock=None, timeout_s: float = READ_TIMEOUT_S):
+    caps: list[LiveCapture] = []
+    factory = lambda s: caps.append(LiveCapture(s, feed)) or caps[-1]  # noqa: E731
+    return OpenCVCamera("0", clock=clock, capture_factory=factory, timeout_s=timeout_s), caps
+
+
+def _bgr(level: int) -> np.ndarray:
+    return np.full((2, 3, 3), level, np.uint8)
+
+
+def test_the_live_capture_stand_in_offers_only_what_videocapture_has():
+    names = {n for n in dir(LiveCapture("0", Feed())) if not n.startswith("_")}
+    assert names <= set(dir(cv2.VideoCapture))
+
+
 def test_videocapture_device_index_asks_for_the_newest_frame_only():
-    class Cap:
-        def __init__(self, source):
-            self.source, self.props = source, {}
-
-        def isOpened(self):  # noqa: N802 - OpenCV's name
-            return True
-
-        def set(self, prop, value):
-            self.props[prop] = value
-            return True
-
-        def read(self):
-            return True, np.zeros((2, 2, 3), np.uint8)
-
-        def release(self):
-            pass
-
-    caps = []
-    cam = OpenCVCamera("0", capture_factory=lambda s: caps.append(Cap(s)) or caps[-1])
+    feed = Feed(_bgr(0))
+    cam, caps = _live(feed, timeout_s=WAIT_S)
     cam.connect()
-    assert caps[0].source == 0 and caps[0].props == {cv2.CAP_PROP_BUFFERSIZE: 1}
-    assert cam.grab().image.shape == (2, 2)
+    assert caps[0]._source == 0 and caps[0]._props == {cv2.CAP_PROP_BUFFERSIZE: 1}
+    assert cam.grab().image.shape == (2, 3)
+    feed.close()
+    cam.disconnect()
+
+
+def test_a_live_camera_hands_out_the_newest_frame_at_once_stamped_when_it_came():
+    clock, feed = ManualClock(), Feed()
+    cam, _ = _live(feed, clock)
+    cam.connect()
+    assert not cam.ready()  # nothing has come yet
+    clock.advance(1.0)
+    feed.deliver(_bgr(10))
+    feed.wait_reads(2)
+    clock.advance(1.0)
+    feed.deliver(_bgr(20))
+    feed.wait_reads(3)
+    clock.advance(1.0)
+    assert cam.ready()
+    f = cam.grab()
+    assert (int(f.image[0, 0]), f.stamp_s, f.seq) == (20, 2.0, 1)  # the newest, when it came
+    assert not cam.ready()  # the older one was replaced, not queued
+    assert cam.dropped == 0
+    feed.close()
+    cam.disconnect()
+
+
+def test_a_live_camera_with_no_frame_waiting_waits_for_the_next_one_bounded():
+    feed = Feed()
+    cam, _ = _live(feed)
+    cam.connect()
+    assert cam.grab() is None  # none came within timeout_s: a dropped frame
+    assert cam.dropped == 1 and cam.last_error == f"no frame within {READ_TIMEOUT_S} s"
+    feed.close()
+    cam.disconnect()
+
+
+def test_a_live_camera_reports_a_drop_as_none_and_counts_it():
+    feed = Feed(None)
+    cam, _ = _live(feed)
+    cam.connect()
+    feed.wait_reads(2)
+    assert cam.ready() and cam.grab() is None
+    assert cam.dropped == 1 and "no frame from VideoCapture" in cam.last_error
+    feed.deliver(_bgr(30))
+    feed.wait_reads(3)
+    assert cam.ready() and int(cam.grab().image[0, 0]) == 30
+    assert cam.dropped == 1
+    feed.close()
+    cam.disconnect()
+
+
+def test_a_device_error_in_the_reader_is_a_driver_error_on_every_next_grab(monkeypatch):
+    escaped = []
+    monkeypatch.setattr(threading, "excepthook", escaped.append)
+    feed = Feed(cv2.error("device lost"))
+    cam, _ = _live(feed)
+    cam.connect()
+    feed.wait_reads(1)
+    feed.reader.join(WAIT_S)  # the error ended it
+    assert not feed.reader.is_alive() and cam.ready()  # the grab raises at once
+    for _ in range(2):  # never lost: not once, then silence
+        with pytest.raises(DriverError, match="VideoCapture read failed.*device lost"):
+            cam.grab()
+    assert escaped == []  # no traceback from the thread
+    cam.disconnect()
+
+
+def test_a_live_camera_reader_stops_on_disconnect_and_the_capture_is_released_after():
+    feed = Feed(_bgr(5))
+    cam, caps = _live(feed)
+    cam.connect()
+    feed.wait_reads(2)
+    reader = feed.reader
+    assert reader is not None and reader.name.startswith("camera reader")
+    feed.close()
+    cam.disconnect()
+    assert not reader.is_alive() and _reader_threads() == [] and caps[0]._released
+    reads = feed.reads
+    with pytest.raises(DriverError, match="not connected"):
+        cam.grab()
+    assert cam.ready() and feed.reads == reads  # nothing reads the device any more
+
+
+def test_a_video_file_is_read_when_grabbed_without_a_reader(tmp_path):
+    cam = OpenCVCamera(str(tmp_path / "belt.avi"), capture_factory=lambda s: LiveCapture(s, Feed(_bgr(1))))
+    cam.connect()
+    assert _reader_threads() == [] and cam.ready()
+    assert int(cam.grab().image[0, 0]) == 1
+    cam.disconnect()
 
 
 # ----------------------------------------------------------------- GenICam (fake harvesters)
@@ -168,7 +262,7 @@ class _FakeHarvestersCore:
 
     def __init__(self, frames, devices=("SN1",)):
         core = self
-        self.frames = list(frames)
+        self.feed = Feed(*frames)  # a fetch waits for the test: a frame, or None (a timeout)
         self.devices = list(devices)
         self.log = []
 
@@ -185,7 +279,8 @@ class _FakeHarvestersCore:
 
             def try_fetch(self, timeout):
                 core.log.append(("try_fetch", timeout))
-                return _FakeBuffer(core.frames.pop(0)) if core.frames else None
+                item = core.feed.next()
+                return None if item is None or item is Feed.CLOSED else _FakeBuffer(item)
 
             def stop(self):
                 core.log.append("stop")
@@ -222,10 +317,14 @@ def test_genicam_camera_sets_mono8_and_fetches_with_a_timeout(tmp_path):
     cam.connect()
     assert core.acquirer.remote_device.node_map.PixelFormat.value == "Mono8"
     assert ("create", {"serial_number": "SN1"}) in core.log
+    core.feed.wait_reads(2)  # the reader fetched the frame
     f = cam.grab()
     assert f.image.shape == (3, 5) and f.image.dtype == np.uint8 and f.image[0, 0] == 77
+    core.feed.deliver(None)
+    core.feed.wait_reads(3)
     assert cam.grab() is None and "0.25 s" in cam.last_error  # timeout: a dropped frame
     assert ("try_fetch", 0.25) in core.log
+    core.feed.close()
     cam.disconnect()
     assert core.log[-3:] == ["stop", "destroy", "reset"]
 
@@ -298,11 +397,15 @@ class _FailingAcquirer:
     def __init__(self, ia, exc) -> None:
         self._ia, self._exc = ia, exc
         self.remote_device, self.data_streams = ia.remote_device, ia.data_streams
+        self._fetched = threading.Event()
+        self._reader: threading.Thread | None = None  # the thread that fetches
 
     def start(self) -> None:
         self._ia.start()
 
     def try_fetch(self, timeout: float = 0.0):
+        self._reader = threading.current_thread()
+        self._fetched.set()
         raise self._exc
 
     def stop(self) -> None:
@@ -323,14 +426,21 @@ def test_genicam_errors_are_driver_errors_and_a_fetch_timeout_is_a_dropped_frame
         (gentl.TimeoutException("timeout"), True),
         (gentl.IoException("device lost"), False),
     ):
-        cam = HarvestersCamera(
-            cti, timeout_s=0.5, acquirer_factory=lambda h, sel, e=exc: _FailingAcquirer(h.create(sel), e)
-        )
+        acquirers = []
+
+        def failing(h, sel, e=exc):
+            acquirers.append(_FailingAcquirer(h.create(sel), e))
+            return acquirers[-1]
+
+        cam = HarvestersCamera(cti, timeout_s=0.5, acquirer_factory=failing)
         cam.connect()
         try:
             if dropped:
                 assert cam.grab() is None and "no frame within" in cam.last_error
             else:
+                assert acquirers[0]._fetched.wait(WAIT_S)
+                acquirers[0]._reader.join(WAIT_S)  # the error ended it
+                assert cam.ready()
                 with pytest.raises(DriverError, match="IoException"):
                     cam.grab()
         finally:
@@ -338,6 +448,48 @@ def test_genicam_errors_are_driver_errors_and_a_fetch_timeout_is_a_dropped_frame
     cam = HarvestersCamera(cti, serial_number="no-such-camera")
     with pytest.raises(DriverError, match="cannot open GenICam camera no-such-camera"):
         cam.connect()
+
+
+def test_the_real_harvesters_camera_reads_in_the_background_newest_frame_drop_error_and_stop():
+    from harvesters.core import ImageAcquirer
+
+    cti = _viky_cti()
+    import genicam.gentl as gentl
+
+    assert {n for n in dir(PacedAcquirer) if not n.startswith("_")} <= set(dir(ImageAcquirer))
+    clock, feed = ManualClock(), Feed()
+    cam = HarvestersCamera(
+        cti,
+        timeout_s=READ_TIMEOUT_S,
+        clock=clock,
+        acquirer_factory=lambda h, sel: PacedAcquirer(h.create(sel), feed),
+    )
+    cam.connect()
+    try:
+        assert not cam.ready()
+        clock.advance(1.0)
+        feed.deliver("frame")
+        feed.wait_reads(2)
+        clock.advance(1.0)
+        feed.deliver("frame")
+        feed.wait_reads(3)
+        assert cam.ready()
+        f = cam.grab()
+        assert f.image.shape == (400, 400) and f.image.dtype == np.uint8 and f.stamp_s == 2.0
+        assert not cam.ready()  # two came, the newest was handed out
+        feed.deliver(None)  # a fetch that times out
+        feed.wait_reads(4)
+        assert cam.ready() and cam.grab() is None and "no frame within" in cam.last_error
+        assert cam.dropped == 1
+        feed.deliver(gentl.IoException("device lost"))  # to the fetch under way
+        reader = feed.reader
+        reader.join(WAIT_S)
+        assert not reader.is_alive() and cam.ready()
+        with pytest.raises(DriverError, match="IoException"):
+            cam.grab()
+    finally:
+        cam.disconnect()
+    assert _reader_threads() == []
 
 
 def test_mono10_and_mono12_are_scaled_from_their_own_bit_depth():

@@ -63,7 +63,7 @@ class RealConfig:
     camera_source: str = ""  # folder path | device index or video file/URL | GenTL .cti path
     camera_device: str = ""  # genicam: serial number of the camera ("" = the first one)
     camera_loop: bool = False  # folder replay starts again after the last image
-    camera_timeout_s: float = 0.5  # one frame wait (genicam fetch)
+    camera_timeout_s: float = 0.5  # one frame wait of a live camera (genicam: the fetch's timeout)
 
     def __post_init__(self) -> None:
         require_finite(self)

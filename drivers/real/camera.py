@@ -10,8 +10,12 @@ All three hand out mono8 :class:`Frame` objects through :func:`to_mono8`, whose 
 * one-channel 3-D (H x W x 1): squeezed;
 * anything else (float images, other channel counts): refused with a DriverError naming it.
 
-``grab()`` never blocks longer than one bounded wait (``camera_timeout_s`` for GenICam; a
-VideoCapture read; one file read) and returns None for a frame that did not come.
+``grab()`` never blocks longer than one bounded wait (``camera_timeout_s`` for a live camera;
+one VideoCapture read of a video file; one file read) and returns None for a frame that did not
+come. ``ready()`` says whether it would not wait at all. A live camera (GenICam, an OpenCV device
+index or stream URL) is read by a background thread that keeps only the newest result
+(:mod:`.frame_reader`): a grab takes the frame that came since the last one at once, or waits
+for the next; the frame is stamped when it arrived. Files are read when grabbed (always ready).
 """
 
 from __future__ import annotations
@@ -29,6 +33,7 @@ import numpy as np
 
 from bt_grasp.config import RealConfig
 from bt_grasp.drivers.protocols import Frame
+from bt_grasp.drivers.real.frame_reader import FrameReader
 from bt_grasp.errors import DriverError
 
 IMAGE_SUFFIXES = (".png", ".pgm", ".tif", ".tiff", ".bmp", ".jpg", ".jpeg")
@@ -72,13 +77,56 @@ class _CameraBase:
         self.dropped = 0  # frames that did not come (grab returned None)
         self.last_error: str | None = None  # why the last frame did not come
 
-    def _frame(self, image: np.ndarray) -> Frame:
+    def _frame(self, image: np.ndarray, stamp_s: float | None = None) -> Frame:
         self._seq += 1
-        return Frame(image=image, stamp_s=self.clock.now_s(), seq=self._seq)
+        stamp = self.clock.now_s() if stamp_s is None else stamp_s
+        return Frame(image=image, stamp_s=stamp, seq=self._seq)
 
     def _drop(self, why: str) -> None:
         self.dropped += 1
         self.last_error = why
+
+
+class _LiveCamera(_CameraBase):
+    """A camera whose read blocks until its next frame: read by a :class:`FrameReader` thread
+    between ``_start_reader()`` (in ``connect()``) and ``_stop_reader()`` (in ``disconnect()``).
+
+    ``_read_once()`` is one device read: a mono8 image, a string (why no frame came: a dropped
+    frame) or a DriverError (a device error)."""
+
+    def __init__(self, clock: Any = None, timeout_s: float = 0.5) -> None:
+        super().__init__(clock)
+        self.timeout_s = timeout_s
+        self._reader: FrameReader | None = None
+
+    def _read_once(self) -> np.ndarray | str:
+        raise NotImplementedError
+
+    def _hand_out(self, result: np.ndarray | str, stamp_s: float) -> Frame | None:
+        if isinstance(result, str):
+            self._drop(result)
+            return None
+        return self._frame(result, stamp_s)
+
+    def _start_reader(self, name: str) -> None:
+        self._reader = FrameReader(self._read_once, self.clock, self.timeout_s, name)
+        self._reader.start()
+
+    def _stop_reader(self) -> None:
+        reader, self._reader = self._reader, None
+        if reader is not None:
+            reader.stop()
+
+    def ready(self) -> bool:
+        """A frame (or a drop, or a device error) has come since the last grab; True when there
+        is no reader (not connected: a grab raises at once; a file: read when grabbed)."""
+        return self._reader is None or self._reader.ready()
+
+    def _grab_live(self) -> Frame | None:
+        """The reader's newest result, at once when ready(), else within ``timeout_s``."""
+        assert self._reader is not None, "connect() starts the reader"
+        reading = self._reader.take()
+        return self._hand_out(reading.result, reading.stamp_s)
 
 
 # --------------------------------------------------------------------------- folder replay
@@ -109,6 +157,10 @@ class FolderCamera(_CameraBase):
             raise DriverError(f"camera: no images ({', '.join(IMAGE_SUFFIXES)}) in {self.folder}")
         self._next = 0
 
+    def ready(self) -> bool:
+        """Always: a file is read when grabbed, without waiting for a frame."""
+        return True
+
     def grab(self) -> Frame | None:
         if not self.files:
             raise DriverError("camera: not connected (call connect() first)")
@@ -134,17 +186,26 @@ class FolderCamera(_CameraBase):
 
 
 # --------------------------------------------------------------------------- OpenCV
-class OpenCVCamera(_CameraBase):
+class OpenCVCamera(_LiveCamera):
     """An OpenCV ``VideoCapture`` source: a device index (``"0"``), a video file or a URL.
 
-    ``capture_factory`` builds the capture (default ``cv2.VideoCapture``; tests inject one).
+    A live source (a device index or a URL, ``"://"``; ``live`` overrides the guess) is read by
+    the background reader, a grab waiting at most ``timeout_s`` for a frame; a video file is
+    read when grabbed, frame after frame. ``capture_factory`` builds the capture (default
+    ``cv2.VideoCapture``; tests inject one).
     """
 
     def __init__(
-        self, source: str | int, clock: Any = None, capture_factory: Callable[[Any], Any] = cv2.VideoCapture
+        self,
+        source: str | int,
+        clock: Any = None,
+        capture_factory: Callable[[Any], Any] = cv2.VideoCapture,
+        timeout_s: float = 0.5,
+        live: bool | None = None,
     ) -> None:
-        super().__init__(clock)
+        super().__init__(clock, timeout_s)
         self.source: str | int = int(source) if str(source).isdigit() else source
+        self.live = live if live is not None else isinstance(self.source, int) or "://" in str(self.source)
         self._factory = capture_factory
         self._cap: Any = None
 
@@ -156,21 +217,30 @@ class OpenCVCamera(_CameraBase):
             # A live device: keep only the newest frame, so grab() is not served stale ones.
             cap.set(cv2.CAP_PROP_BUFFERSIZE, 1)
         self._cap = cap
+        if self.live:
+            self._start_reader(f"camera reader {self.source!r}")
+
+    def _read_once(self) -> np.ndarray | str:
+        try:
+            ok, img = self._cap.read()
+        except cv2.error as exc:
+            raise DriverError(f"camera: VideoCapture read failed ({exc})") from None
+        if not ok or img is None:
+            return "no frame from VideoCapture (end of the video or a device timeout)"
+        try:
+            return to_mono8(img)
+        except DriverError as exc:
+            return str(exc)
 
     def grab(self) -> Frame | None:
         if self._cap is None:
             raise DriverError("camera: not connected (call connect() first)")
-        ok, img = self._cap.read()
-        if not ok or img is None:
-            self._drop("no frame from VideoCapture (end of the video or a device timeout)")
-            return None
-        try:
-            return self._frame(to_mono8(img))
-        except DriverError as exc:
-            self._drop(str(exc))
-            return None
+        if self._reader is not None:
+            return self._grab_live()
+        return self._hand_out(self._read_once(), self.clock.now_s())
 
     def disconnect(self) -> None:
+        self._stop_reader()  # before the release: the capture is the reader's until it stops
         if self._cap is not None:
             self._cap.release()
             self._cap = None
@@ -217,7 +287,7 @@ def _import_harvesters() -> Any:
         ) from None
 
 
-class HarvestersCamera(_CameraBase):
+class HarvestersCamera(_LiveCamera):
     """A GenICam camera through harvesters and a GenTL producer (.cti file).
 
     harvesters is imported in ``connect()`` (the optional extra ``bt-grasp[genicam]``); tests
@@ -226,7 +296,9 @@ class HarvestersCamera(_CameraBase):
     offers it; otherwise Mono10/12/14/16 frames are scaled from their own bit depth by
     :func:`to_mono8`. The stream keeps only the newest frame (``StreamBufferHandlingMode =
     NewestOnly``) where the producer offers it, so ``grab()`` is never served a stale one.
-    genicam's errors are DriverErrors; a fetch that times out is a dropped frame.
+    genicam's errors are DriverErrors; a fetch that times out is a dropped frame. The fetches
+    (``try_fetch(timeout=timeout_s)``) run in the background reader from ``connect()`` to
+    ``disconnect()``.
     """
 
     def __init__(
@@ -238,10 +310,9 @@ class HarvestersCamera(_CameraBase):
         module: Any = None,
         acquirer_factory: Callable[[Any, Any], Any] | None = None,
     ) -> None:
-        super().__init__(clock)
+        super().__init__(clock, timeout_s)
         self.cti_path = cti_path
         self.serial_number = serial_number
-        self.timeout_s = timeout_s
         self._module = module
         self._acquirer_factory = acquirer_factory
         self._h: Any = None
@@ -286,15 +357,19 @@ class HarvestersCamera(_CameraBase):
             h.reset()
             raise
         self._h, self._ia = h, ia
+        self._start_reader(f"camera reader {which}")
 
     def grab(self) -> Frame | None:
         if self._ia is None:
             raise DriverError("camera: not connected (call connect() first)")
+        return self._grab_live()
+
+    def _read_once(self) -> np.ndarray | str:
+        """One fetch (the reader's): a mono8 image, or why there is none."""
         try:
             buffer = self._ia.try_fetch(timeout=self.timeout_s)  # None on timeout
             if buffer is None:
-                self._drop(f"no frame within {self.timeout_s} s")
-                return None
+                return f"no frame within {self.timeout_s} s"
             with buffer:  # the buffer goes back to the acquirer's queue on exit
                 component = buffer.payload.components[0]
                 fmt = str(component.data_format)
@@ -302,21 +377,19 @@ class HarvestersCamera(_CameraBase):
                 image = data.copy()
         except self._errors as exc:
             if type(exc).__name__ == "TimeoutException":
-                self._drop(f"no frame within {self.timeout_s} s ({exc})")
-                return None
+                return f"no frame within {self.timeout_s} s ({exc})"
             raise DriverError(f"camera: GenICam fetch failed ({type(exc).__name__}: {exc})") from None
         self.pixel_format = fmt
         bits = MONO_BITS.get(fmt)
         if bits is None:
-            self._drop(f"pixel format {fmt} is not an unpacked monochrome format ({', '.join(MONO_BITS)})")
-            return None
+            return f"pixel format {fmt} is not an unpacked monochrome format ({', '.join(MONO_BITS)})"
         try:
-            return self._frame(to_mono8(image, bits if bits > 8 else 16))
+            return to_mono8(image, bits if bits > 8 else 16)
         except DriverError as exc:
-            self._drop(str(exc))
-            return None
+            return str(exc)
 
     def disconnect(self) -> None:
+        self._stop_reader()  # before the acquirer stops: its fetches are the reader's until then
         if self._ia is not None:
             self._ia.stop()
             self._ia.destroy()
@@ -346,5 +419,5 @@ def make_camera(cfg: RealConfig, clock: Any = None) -> FolderCamera | OpenCVCame
     if cfg.camera_kind == "folder":
         return FolderCamera(cfg.camera_source, loop=cfg.camera_loop, clock=clock)
     if cfg.camera_kind == "opencv":
-        return OpenCVCamera(cfg.camera_source, clock=clock)
+        return OpenCVCamera(cfg.camera_source, clock=clock, timeout_s=cfg.camera_timeout_s)
     return HarvestersCamera(cfg.camera_source, cfg.camera_device, cfg.camera_timeout_s, clock=clock)

@@ -3,7 +3,9 @@
 Nothing in the cell's normal path imports this package. Scriptable mocks of the driver
 Protocols, one module each (:mod:`.mock_arm`, :mod:`.mock_gripper`, :mod:`.mock_camera`,
 :mod:`.mock_conveyor`, a whole cell in :mod:`.mock_cell`, the call log and the manual clock in
-:mod:`.recording`), and stand-ins for the real robot libraries' network objects.
+:mod:`.recording`), and stand-ins for the real robot libraries' network objects
+(:mod:`.franka_standins`) and for a live camera's device, its reads paced by the test
+(:mod:`.camera_standins`).
 
 Each mock follows its Protocol in :mod:`bt_grasp.drivers.protocols` exactly (the contract suite,
 tests/test_driver_contract.py, runs over them), is deterministic, and records every call in
