@@ -2,7 +2,8 @@
 
 Every driver has ``connect()`` (open ports, load models: never in ``__init__``) and
 ``disconnect()``. Motions are non-blocking: ``start``/``close``/``advance`` begin one, ``poll()``
-says how it is going, ``stop()`` halts it at once. Nothing here blocks for longer than one bounded I/O read.
+says how it is going, ``stop()`` halts it at once. Nothing here blocks for longer than one
+bounded I/O read; the camera's ``ready()`` says when a ``grab()`` would not block at all.
 
 Units: m, rad, s, N; poses in the robot base frame.
 """
@@ -47,7 +48,15 @@ class Camera(Protocol):
     def connect(self) -> None: ...
 
     def grab(self) -> Frame | None:
-        """The newest frame, or None when no frame came (a dropped frame, a timeout)."""
+        """The newest frame, or None when no frame came (a dropped frame, a timeout).
+
+        When :meth:`ready` is False it waits for the next one (bounded: one device read or
+        timeout)."""
+        ...
+
+    def ready(self) -> bool:
+        """Whether a grab() now returns at once: a frame (or a dropped frame) has come since the
+        last grab(). Never blocks; a behaviour that must not wait grabs only when it is True."""
         ...
 
     def disconnect(self) -> None: ...

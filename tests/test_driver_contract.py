@@ -39,6 +39,8 @@ from bt_grasp.drivers.real.franka import FrankyArm, PandaPyArm
 from bt_grasp.drivers.real.gripper_emulator import GripperEmulator
 from bt_grasp.drivers.real.serial_gripper import SerialGripper
 from bt_grasp.drivers.testing import ManualClock, MockArm, MockCamera, MockConveyor, MockGripper
+from bt_grasp.drivers.testing.camera_standins import WAIT_S as FEED_WAIT_S
+from bt_grasp.drivers.testing.camera_standins import Feed, LiveCapture
 from bt_grasp.drivers.testing.fake_franka import FakeFranky, FakePandaPy
 from bt_grasp.errors import DriverError
 
@@ -487,12 +489,47 @@ def _camera_opencv(tmp_path) -> Harness:
     return Harness(OpenCVCamera(str(path)), lambda dt: None)
 
 
+class _StreamEndsOnDisconnect(OpenCVCamera):
+    """The live camera of the harness below: its stand-in's stream ends when it disconnects
+    (the read under way returns at once instead of waiting for a frame that never comes)."""
+
+    def __init__(self, feed: Feed) -> None:
+        super().__init__(0, capture_factory=lambda s: LiveCapture(s, feed), timeout_s=FEED_WAIT_S)
+        self.feed = feed
+
+    def disconnect(self) -> None:
+        self.feed.close()
+        super().disconnect()
+
+
+def _camera_opencv_live(tmp_path) -> Harness:
+    # A live device on a stand-in whose frames come when the harness lets time pass: one before
+    # the first grab, one each advance (the background reader has read it when advance returns).
+    feed = Feed(np.full((48, 64, 3), 20, np.uint8))
+    cam = _StreamEndsOnDisconnect(feed)
+
+    def advance(dt: float) -> None:
+        reads = feed.reads
+        feed.deliver(np.full((48, 64, 3), 60, np.uint8))
+        feed.wait_reads(reads + 1)
+
+    return Harness(cam, advance, threaded=True, extra={"paced": True, "settle": lambda: feed.wait_reads(2)})
+
+
 def _camera_sim(tmp_path) -> Harness:
     sim = _sim_cell()
-    return Harness(sim.camera, sim.clock.sleep, cleanup=sim.disconnect)
+    return Harness(
+        sim.camera, sim.clock.sleep, extra={"paced": True, "clock": sim.clock}, cleanup=sim.disconnect
+    )
 
 
-CAMERAS = {"mock": _camera_mock, "folder": _camera_folder, "opencv": _camera_opencv, "sim": _camera_sim}
+CAMERAS = {
+    "mock": _camera_mock,
+    "folder": _camera_folder,
+    "opencv": _camera_opencv,
+    "opencv-live-on-standin": _camera_opencv_live,
+    "sim": _camera_sim,
+}
 
 
 @pytest.fixture(params=list(CAMERAS))
@@ -517,6 +554,29 @@ def test_camera_frames_are_mono8_with_rising_seq_and_time(camera_h):
         assert f.image.ndim == 2 and f.image.dtype == np.uint8
     assert [f.seq for f in frames] == sorted(set(f.seq for f in frames))
     assert [f.stamp_s for f in frames] == sorted(f.stamp_s for f in frames)
+    cam.disconnect()
+
+
+FRAME_S = 0.05  # cell time that brings a paced camera its next frame (30 fps in the sim)
+
+
+def test_camera_ready_says_when_a_grab_returns_at_once(camera_h):
+    """ready() is a bool and never waits; once a frame has come it is True and the grab then
+    takes no cell time; a camera with a frame rate (the sim, a live device) is not ready again
+    until its next frame has come."""
+    cam = camera_h.driver
+    cam.connect()
+    camera_h.extra.get("settle", lambda: None)()
+    clock = camera_h.extra.get("clock")
+    for _ in range(2):
+        assert cam.ready() is True
+        t = clock.now_s() if clock is not None else None
+        cam.grab()
+        if clock is not None:
+            assert clock.now_s() == t  # the grab let no cell time pass
+        if camera_h.extra.get("paced"):
+            assert cam.ready() is False
+        camera_h.advance(FRAME_S)
     cam.disconnect()
 
 

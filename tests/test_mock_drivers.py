@@ -72,6 +72,17 @@ def test_mock_camera_repeats_last_frame_when_asked():
     assert seqs == [1, 2, 3]
 
 
+def test_mock_camera_ready_follows_its_script_then_its_default_and_never_blocks_a_grab():
+    img = np.zeros((3, 3), np.uint8)
+    cam = MockCamera([img], ready=False)
+    cam.ready_results([True, False])
+    assert [cam.ready(), cam.ready(), cam.ready()] == [True, False, False]
+    cam.default_ready = True
+    assert cam.ready() is True
+    assert cam.grab() is not None  # a grab hands out the queue whatever ready() said
+    assert cam.called("ready") == [()] * 4 and cam.call_names() == ["grab"]
+
+
 def test_mock_camera_refuses_non_mono8_frames():
     with pytest.raises(ValueError, match="2-D uint8"):
         MockCamera([np.zeros((3, 3, 3), np.uint8)])

@@ -471,6 +471,22 @@ def test_the_camera_delivers_frames_at_its_rate_in_cell_time(cell):
     assert 0.0 <= cell.camera.grab().stamp_s - t < 1 / fps + step
 
 
+def test_the_camera_is_ready_once_a_frame_is_exposed_and_a_grab_then_does_not_wait(cell):
+    # The look-ahead's way: ready() at each tick, a grab only when it says a frame has come.
+    fps, tick = cell.cfg.sim.camera_fps, cell.cfg.tree.tick_period_s
+    cell.camera.grab()
+    assert cell.camera.ready() is False  # the next frame is a frame interval away
+    for _ in range(math.ceil(1 / (fps * tick)) + 1):  # ticks: at most a frame interval's
+        if cell.camera.ready():
+            break
+        cell.clock.sleep(tick)
+    t = cell.clock.now_s()
+    assert cell.camera.ready() and t - math.floor(t * fps + 1e-9) / fps < tick  # exposed this tick
+    frame = cell.camera.grab()
+    assert frame.stamp_s == cell.clock.now_s() == t  # taken at once, as a reader holds it
+    assert cell.camera.ready() is False
+
+
 def test_a_camera_without_a_rate_delivers_at_once():
     c = SimCell(CellConfig().with_section("sim", camera_fps=0.0), seed=0)
     c.connect()

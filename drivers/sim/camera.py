@@ -25,6 +25,15 @@ class SimCamera:
     check take half a second of cell time at 30 frames a second, as they would on a real cell.
     ``camera_fps = 0``: a frame whenever asked, no wait.
 
+    ``ready()``, in the cell's clock: a frame has been exposed since the last one delivered.
+    A grab right after a ``ready()`` that said so returns at once (no physics runs), as a real
+    camera's background reader hands out the frame it holds: the frame is rendered then, so
+    its picture and ``stamp_s`` are of that moment, at most a tick after its exposure (the
+    look-ahead grabs this way, once a tick at most, and the tree goes on ticking at its rate
+    between frames). A grab not preceded by such a ``ready()`` waits for the next exposure as
+    always, so what every other caller's frames show (the perception's, the trials' and the
+    campaigns' records) and what they cost stay as they were.
+
     The injected fault ``camera_drop`` (drawn per grab): no frame, or an all-black one.
     """
 
@@ -34,6 +43,7 @@ class SimCamera:
         self._lens_view: DistortedView | None = None
         self._seq = 0
         self._frame_k = -1  # the index of the last frame delivered (frame k is at k / fps)
+        self._promised = False  # ready() said a frame is waiting: the next grab takes it at once
         self._noise_rng = np.random.default_rng([world.seed, 2000])
         world.attach(reset=self._reset)
 
@@ -42,6 +52,7 @@ class SimCamera:
         self._noise_rng = np.random.default_rng([self._world.seed, 2000])
         self._seq = 0
         self._frame_k = -1
+        self._promised = False
 
     def connect(self) -> None:
         self._world.connect()
@@ -86,11 +97,28 @@ class SimCamera:
             self._lens_view = DistortedView(self.lens(), mono.shape[1], mono.shape[0])
         return self._lens_view.apply(mono)
 
+    def _newest_exposed(self, fps: float) -> int:
+        """The index of the newest frame exposed by now (frame k at k / fps)."""
+        return math.floor(self._world.time_s() * fps + 1e-9)
+
+    def ready(self) -> bool:
+        """Whether a frame has been exposed since the last one delivered (a state read: the
+        cell as of the last command); a grab right after a True returns at once."""
+        fps = self._world.cfg.sim.camera_fps
+        self._promised = fps <= 0 or self._newest_exposed(fps) > self._frame_k
+        return self._promised
+
     def _wait_for_frame(self) -> None:
-        """Let the cell run until the next frame after the last one delivered is exposed."""
+        """Let the cell run until the next frame after the last one delivered is exposed; after
+        a ready() that said one is waiting, take the newest at once."""
         w = self._world
         fps = w.cfg.sim.camera_fps
+        promised, self._promised = self._promised, False
         if fps <= 0:
+            return
+        if promised:
+            # Exposed by ready()'s time, so by now too: a grab's catch-up only adds time.
+            self._frame_k = self._newest_exposed(fps)
             return
         now = w.time_s()
         k = max(self._frame_k + 1, math.ceil(now * fps - 1e-9))

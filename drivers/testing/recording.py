@@ -19,7 +19,7 @@ class Recorder:
         """The argument tuples of every call of ``name``, in order."""
         return [args for n, args in self.calls if n == name]
 
-    def call_names(self, *, skip: Iterable[str] = ("poll", "state")) -> list[str]:
+    def call_names(self, *, skip: Iterable[str] = ("poll", "state", "ready")) -> list[str]:
         """The names of the calls in order, without the chatty polling ones by default."""
         skipped = set(skip)
         return [n for n, _ in self.calls if n not in skipped]
