@@ -51,11 +51,17 @@ class LookAhead(CellBehaviour):
 
     ``setup(planner=..., solver=..., drop_zones=...)``: the session's planner, the IK solver
     (its forward kinematics says where the arm's links are) and the belt's rectangle. RUNNING
-    while the arm hides the belt or the grasp is not yet confirmed (one frame a tick); SUCCESS
-    with ``/grasp/ahead`` the confirmed plan, or None when ``consistency.max_frames`` frames
-    confirmed nothing (the next attempt then perceives from the ready pose, as without it).
-    Its parent (a Parallel that does not tick a child again once it has succeeded) stops it when
-    the place is done: what it has not confirmed by then is dropped.
+    while the arm hides the belt or the grasp is not yet confirmed (at most one frame a tick);
+    SUCCESS with ``/grasp/ahead`` the confirmed plan, or None when ``consistency.max_frames``
+    frames confirmed nothing (the next attempt then perceives from the ready pose, as without
+    it). Its parent (a Parallel that does not tick a child again once it has succeeded) stops it
+    when the place is done: what it has not confirmed by then is dropped.
+
+    It grabs only when the camera says a frame has come (``camera.ready()``): a grab that waits
+    for the next frame would hold the whole tick, the safety guard and the place's motion
+    polling beside it, to the camera's frame rate (or to its timeout when a frame does not
+    come). A tick without a frame is RUNNING and leaves the count as it is: a frame not yet come
+    is not a dropped frame.
     """
 
     READS = (keys.PERCEPTION_SKIPPED, keys.OUTCOME_STARTED)
@@ -92,6 +98,9 @@ class LookAhead(CellBehaviour):
             # A frame with the arm in it could show a link as an object: the count restarts.
             self.state = consistency.ConsistencyState()
             return self.running("waiting for the arm to leave the camera's view of the belt")
+        if not self.cell.camera.ready():
+            text = consistency.describe(self.state, self.consistency_cfg)
+            return self.running(f"looking ahead: waiting for the camera's next frame ({text})")
         frame = self.cell.camera.grab()
         scene = None
         if frame is not None:

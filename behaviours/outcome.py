@@ -372,6 +372,10 @@ class CheckNothingLost(CellBehaviour):
             if not objects:
                 return self.ok("the object fell into the bin; nothing else was on the belt")
         before = len(objects)
+        # A grab that may wait for the camera's next frame (not gated on camera.ready(), as
+        # LookAhead's is): the count runs with the arm at rest, at the ready pose or after a
+        # recovery's retreat, so a tick held to the camera delays the guard's look at nothing
+        # that moves.
         frame = self.cell.camera.grab()
         self.frames += 1
         scene = None if frame is None else self.planner.plan(frame.image, (), self.skip_radius_m)

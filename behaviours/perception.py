@@ -80,6 +80,10 @@ class Perceive(CellBehaviour):
 
     def update(self) -> Status:
         assert self.planner is not None, "setup() sets the planner"
+        # A grab that may wait for the camera's next frame (not gated on camera.ready(), as
+        # LookAhead's is): the arm is at rest at the ready pose (the belt stopped, after an
+        # advance), so a tick held to the frame rate, or to camera_timeout_s when a frame does
+        # not come, delays the guard's look at nothing that moves.
         frame = self.cell.camera.grab()
         self.set(keys.PERCEPTION_FRAMES, self.get(keys.PERCEPTION_FRAMES, 0) + 1)
         if frame is None:

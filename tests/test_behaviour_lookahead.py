@@ -115,3 +115,86 @@ def test_start_attempt_keeps_the_grasp_seen_ahead_only_after_a_success(last_resu
     BB.storage[keys.OUTCOME_RESULT] = last_result
     assert tick(start) == Status.SUCCESS
     assert (BB.storage[keys.GRASP_AHEAD] is ahead) == kept
+
+
+def test_a_tick_before_the_cameras_next_frame_grabs_nothing_and_leaves_the_count(services, solvers):
+    # A grab then would wait for the frame, and hold the whole tick (the guard beside it) to it.
+    b, _, camera = look_ahead(services, solvers, HOME, [belt_frame(CFG, BOX)])
+    camera.ready_results([True, False, False, True])
+    assert tick(b) == Status.RUNNING and len(camera.called("grab")) == 1
+    counted = b.state
+    for _ in range(2):
+        assert tick(b) == Status.RUNNING
+        assert b.feedback_message.startswith("looking ahead: waiting for the camera's next frame")
+        assert len(camera.called("grab")) == 1 and b.state is counted  # not a dropped frame
+    assert "frame 1/" in b.feedback_message
+    statuses = [tick(b) for _ in range(CFG.consistency.required_count - 1)]
+    assert statuses[-1] == Status.SUCCESS and len(camera.called("grab")) == CFG.consistency.required_count
+    assert BB.storage[keys.GRASP_AHEAD] is not None
+
+
+class _GrabTimes:
+    """The cell's camera, unchanged, with the cell-clock time of each grab noted (injected into
+    the cell the runner gets)."""
+
+    def __init__(self, camera, clock) -> None:
+        self.camera, self.clock, self.grabs_s = camera, clock, []
+
+    def connect(self) -> None:
+        self.camera.connect()
+
+    def ready(self) -> bool:
+        return self.camera.ready()
+
+    def grab(self):
+        self.grabs_s.append(self.clock.now_s())
+        return self.camera.grab()
+
+    def disconnect(self) -> None:
+        self.camera.disconnect()
+
+
+class _Visits:
+    """A tick sink: for each tick, its attempt, the cell time and the behaviours it ticked."""
+
+    def __init__(self) -> None:
+        self.names: list[str] = []
+        self.ticks: list[tuple[int, float, frozenset[str]]] = []
+
+    def start(self, nodes) -> None:
+        self.names = [n.name for n in nodes]
+
+    def on_tick(self, delta) -> None:
+        if delta.visited is None:
+            visited = self.ticks[-1][2]
+        else:
+            visited = frozenset(self.names[i] for i in delta.visited)
+        self.ticks.append((delta.attempt, delta.t_s, visited))
+
+
+def test_in_the_sim_the_tree_ticks_at_its_rate_between_the_frames_it_looks_ahead_on(solvers):
+    """During the carry the look-ahead takes a frame only when one has come: the tree, the
+    safety guard with it, goes on ticking every tick period, several times per camera frame,
+    and the next grasp is still confirmed from the bin (the second pick perceives nothing)."""
+    from bt_grasp.drivers.sim.cell import SimCell
+    from bt_grasp.trees.runner import run_session
+
+    cfg = CellConfig()
+    sim = SimCell(cfg, seed=0)
+    sim.connect()
+    cell = sim.as_cell()
+    camera = cell.camera = _GrabTimes(cell.camera, cell.clock)
+    visits = _Visits()
+    try:
+        spawn = [("wood_block", 3), ("sponge", 4)]
+        s = run_session(cell, cfg, picks=2, seed=0, spawn=spawn, solvers=solvers, sinks=[visits])
+    finally:
+        sim.disconnect()
+    assert s.succeeded == 2 and s.phase_s[1].get("Acquire grasp", 0.0) < 0.05
+    first_attempt = visits.ticks[0][0]
+    looking = [t for a, t, names in visits.ticks if a == first_attempt and "Look ahead" in names]
+    frames = [t for t in camera.grabs_s if looking[0] <= t <= looking[-1]]  # the look's grabs
+    assert len(frames) >= cfg.consistency.required_count  # the next grasp confirmed on them
+    guarded = [t for _, t, names in visits.ticks if frames[0] <= t <= frames[-1] and "Safe?" in names]
+    assert len(guarded) > 2 * (frames[-1] - frames[0]) * cfg.sim.camera_fps  # ticks per frame
+    assert max(np.diff(guarded)) <= cfg.tree.tick_period_s + 1e-6  # no tick waited for a frame
