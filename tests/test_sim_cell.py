@@ -465,10 +465,12 @@ def test_the_camera_delivers_frames_at_its_rate_in_cell_time(cell):
     gaps = np.diff(stamps)
     assert np.all(gaps > 1 / fps - step) and np.all(gaps < 1 / fps + step)
     assert stamps[-1] - stamps[0] == pytest.approx(14 / fps, abs=step)  # the check's 15 frames
-    # After a pause the next grab takes the next exposure, not a stale one.
+    # After a pause a frame is waiting, as in a camera that keeps its newest: the grab hands
+    # it out at once (drawn then, not an older picture), and the one after waits for the next.
     cell.clock.sleep(0.1)
     t = cell.clock.now_s()
-    assert 0.0 <= cell.camera.grab().stamp_s - t < 1 / fps + step
+    assert cell.camera.grab().stamp_s == t
+    assert 0.0 < cell.camera.grab().stamp_s - t < 1 / fps + step
 
 
 def test_the_camera_is_ready_once_a_frame_is_exposed_and_a_grab_then_does_not_wait(cell):

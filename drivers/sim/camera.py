@@ -25,14 +25,12 @@ class SimCamera:
     check take half a second of cell time at 30 frames a second, as they would on a real cell.
     ``camera_fps = 0``: a frame whenever asked, no wait.
 
-    ``ready()``, in the cell's clock: a frame has been exposed since the last one delivered.
-    A grab right after a ``ready()`` that said so returns at once (no physics runs), as a real
-    camera's background reader hands out the frame it holds: the frame is rendered then, so
-    its picture and ``stamp_s`` are of that moment, at most a tick after its exposure (the
-    look-ahead grabs this way, once a tick at most, and the tree goes on ticking at its rate
-    between frames). A grab not preceded by such a ``ready()`` waits for the next exposure as
-    always, so what every other caller's frames show (the perception's, the trials' and the
-    campaigns' records) and what they cost stay as they were.
+    A frame exposed since the last one delivered and not yet taken is waiting, as in a real
+    camera that keeps its newest frame (a real cell's background reader, a NewestOnly stream):
+    a grab then returns it at once, rendered at that moment (its picture and ``stamp_s`` are of
+    the grab, at most a tick after the exposure at the tree's rate), and ``ready()`` says so.
+    Only when none is waiting does a grab wait for the next exposure. The look-ahead grabs only
+    when ``ready()``, so the tree goes on ticking at its own rate between frames.
 
     The injected fault ``camera_drop`` (drawn per grab): no frame, or an all-black one.
     """
@@ -43,7 +41,6 @@ class SimCamera:
         self._lens_view: DistortedView | None = None
         self._seq = 0
         self._frame_k = -1  # the index of the last frame delivered (frame k is at k / fps)
-        self._promised = False  # ready() said a frame is waiting: the next grab takes it at once
         self._noise_rng = np.random.default_rng([world.seed, 2000])
         world.attach(reset=self._reset)
 
@@ -52,7 +49,6 @@ class SimCamera:
         self._noise_rng = np.random.default_rng([self._world.seed, 2000])
         self._seq = 0
         self._frame_k = -1
-        self._promised = False
 
     def connect(self) -> None:
         self._world.connect()
@@ -103,22 +99,20 @@ class SimCamera:
 
     def ready(self) -> bool:
         """Whether a frame has been exposed since the last one delivered (a state read: the
-        cell as of the last command); a grab right after a True returns at once."""
+        cell as of the last command): a grab now returns it at once."""
         fps = self._world.cfg.sim.camera_fps
-        self._promised = fps <= 0 or self._newest_exposed(fps) > self._frame_k
-        return self._promised
+        return fps <= 0 or self._newest_exposed(fps) > self._frame_k
 
     def _wait_for_frame(self) -> None:
-        """Let the cell run until the next frame after the last one delivered is exposed; after
-        a ready() that said one is waiting, take the newest at once."""
+        """Take the newest frame exposed since the last one delivered, or else let the cell run
+        until the next one is exposed."""
         w = self._world
         fps = w.cfg.sim.camera_fps
-        promised, self._promised = self._promised, False
         if fps <= 0:
             return
-        if promised:
-            # Exposed by ready()'s time, so by now too: a grab's catch-up only adds time.
-            self._frame_k = self._newest_exposed(fps)
+        newest = self._newest_exposed(fps)
+        if newest > self._frame_k:
+            self._frame_k = newest
             return
         now = w.time_s()
         k = max(self._frame_k + 1, math.ceil(now * fps - 1e-9))
