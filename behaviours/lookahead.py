@@ -85,6 +85,7 @@ class LookAhead(CellBehaviour):
 
     def initialise(self) -> None:
         self.state = consistency.ConsistencyState()
+        self.clear_since_s: float | None = None  # cell clock: since when the arm is out of view
         self.set(keys.GRASP_AHEAD, None)
 
     def arm_clear(self) -> bool:
@@ -97,11 +98,21 @@ class LookAhead(CellBehaviour):
         if not self.arm_clear():
             # A frame with the arm in it could show a link as an object: the count restarts.
             self.state = consistency.ConsistencyState()
+            self.clear_since_s = None
             return self.running("waiting for the arm to leave the camera's view of the belt")
+        if self.clear_since_s is None:
+            self.clear_since_s = self.cell.clock.now_s()
         if not self.cell.camera.ready():
             text = consistency.describe(self.state, self.consistency_cfg)
             return self.running(f"looking ahead: waiting for the camera's next frame ({text})")
         frame = self.cell.camera.grab()
+        if frame is not None and frame.stamp_s < self.clear_since_s:
+            # A live camera hands out the frame it holds: one that came before the arm was seen
+            # out of the view may still show a link over the belt. Not a frame of the count.
+            text = consistency.describe(self.state, self.consistency_cfg)
+            return self.running(
+                f"looking ahead: a frame from before the arm left the view, not counted ({text})"
+            )
         scene = None
         if frame is not None:
             scene = self.planner.plan(frame.image, self.get(keys.PERCEPTION_SKIPPED, ()), self.skip_radius_m)

@@ -198,3 +198,44 @@ def test_in_the_sim_the_tree_ticks_at_its_rate_between_the_frames_it_looks_ahead
     guarded = [t for _, t, names in visits.ticks if frames[0] <= t <= frames[-1] and "Safe?" in names]
     assert len(guarded) > 2 * (frames[-1] - frames[0]) * cfg.sim.camera_fps  # ticks per frame
     assert max(np.diff(guarded)) <= cfg.tree.tick_period_s + 1e-6  # no tick waited for a frame
+
+
+class _HeldFrames:
+    """A camera of this project's protocol whose first ``held`` frames came ``age_s`` before
+    they are grabbed (a live camera's reader hands out the frame it holds)."""
+
+    def __init__(self, inner: MockCamera, clock: ManualClock, held: int, age_s: float) -> None:
+        self.inner, self.clock, self.held, self.age_s = inner, clock, held, age_s
+
+    def __getattr__(self, name):
+        return getattr(self.inner, name)
+
+    def grab(self):
+        import dataclasses
+
+        frame = self.inner.grab()
+        if frame is not None and self.held > 0:
+            self.held -= 1
+            return dataclasses.replace(frame, stamp_s=self.clock.now_s() - self.age_s)
+        return frame
+
+
+def test_a_frame_that_came_before_the_arm_left_the_view_is_not_counted(services, solvers):
+    clock = ManualClock()
+    clock.sleep(1.0)
+    inner = MockCamera([belt_frame(CFG, BOX)], clock=clock, repeat_last=True)
+    camera = _HeldFrames(inner, clock, held=1, age_s=0.03)
+    cell = mock_cell(arm=MockArm(q_rad=HOME, clock=clock), camera=camera, clock=clock)
+    b = LookAhead("Look ahead", CFG.tree, CFG.consistency)
+    b.setup(cell=cell, **services, **solvers)
+    BB.storage[keys.PERCEPTION_SKIPPED] = ()
+    BB.storage[keys.OUTCOME_STARTED] = 5.0
+    assert tick(b) == Status.RUNNING
+    assert b.feedback_message.startswith("looking ahead: a frame from before the arm left the view")
+    # The frames after it count: the grasp is confirmed on required_count of them.
+    statuses = []
+    for _ in range(CFG.consistency.required_count):
+        clock.sleep(CFG.tree.tick_period_s)
+        statuses.append(tick(b))
+    assert statuses[-1] == Status.SUCCESS and Status.SUCCESS not in statuses[:-1]
+    assert len(inner.called("grab")) == 1 + CFG.consistency.required_count
