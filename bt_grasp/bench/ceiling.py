@@ -39,7 +39,16 @@ from bt_grasp.rectangle_metric import GraspRectangle, is_correct
 from bt_grasp.scene import plan_object
 from bt_grasp.vocabulary import METHOD_NOVEL
 
-from .silhouettes import OPENING_MARGIN_PX, SPLITS, Scene, build_scenes, bundled_sections, planned_rectangle
+from .silhouettes import (
+    OPENING_MARGIN_PX,
+    SPLITS,
+    Scene,
+    add_scene_arguments,
+    build_scenes,
+    bundled_sections,
+    check_scene_arguments,
+    planned_rectangle,
+)
 
 
 @dataclass(frozen=True)
@@ -145,8 +154,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "ceiling", help="how far a reweighting of the novel planner's terms could go (silhouettes)"
     )
-    p.add_argument("--poses", type=int, default=3, help="poses per glyph, as the silhouettes benchmark")
-    p.add_argument("--seed", type=int, default=0, help="seed of the rotations")
+    add_scene_arguments(p)
     p.add_argument("--step", type=float, default=0.1, help="step of the weight grid (default 0.1)")
     p.add_argument("--json", action="store_true", help="one JSON object on stdout")
     p.set_defaults(func=run)
@@ -154,8 +162,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     try:
-        if args.poses < 1:
-            raise InputError(f"--poses: must be >= 1, got {args.poses}")
+        check_scene_arguments(args)
         weight_grid(args.step)  # a bad step is refused before the scenes are built
         cfg = CellConfig()
         scenes = build_scenes(bundled_sections(), args.poses, args.seed, cfg)

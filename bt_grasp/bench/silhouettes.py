@@ -271,10 +271,20 @@ def judge(scene: Scene, cfg: CellConfig, methods: tuple[str, ...] = METHODS_COMP
     return out
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("silhouettes", help="the planners on held-out object silhouettes (rectangle metric)")
+def add_scene_arguments(p: argparse.ArgumentParser) -> None:
+    """The scenes' options (shared with ``bench ceiling``): --poses and --seed."""
     p.add_argument("--poses", type=int, default=3, help="poses per glyph: upright and N-1 seeded rotations")
     p.add_argument("--seed", type=int, default=0, help="seed of the rotations")
+
+
+def check_scene_arguments(args: argparse.Namespace) -> None:
+    if args.poses < 1:
+        raise InputError(f"--poses: must be >= 1, got {args.poses}")
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("silhouettes", help="the planners on held-out object silhouettes (rectangle metric)")
+    add_scene_arguments(p)
     p.add_argument(
         "--passes",
         type=int,
@@ -291,8 +301,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     try:
-        if args.poses < 1:
-            raise InputError(f"--poses: must be >= 1, got {args.poses}")
+        check_scene_arguments(args)
         if args.sheet is not None:
             check_outputs([Output(args.sheet, "--sheet")], force=args.force)
         cfg = CellConfig()
