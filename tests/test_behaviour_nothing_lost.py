@@ -13,7 +13,7 @@ import pytest
 from py_trees.common import Status
 
 from bt_grasp.behaviours import keys
-from bt_grasp.behaviours.outcome import REST_FRAMES, CheckNothingLost
+from bt_grasp.behaviours.belt_count import REST_FRAMES, CheckNothingLost
 from bt_grasp.behaviours.perception import ConsistencyCheck, Perceive
 from bt_grasp.behaviours.testing import belt_frame, setup_tree, tick
 from bt_grasp.config import CellConfig

@@ -62,6 +62,7 @@ from py_trees.decorators import FailureIsSuccess
 
 from bt_grasp.behaviours import keys
 from bt_grasp.behaviours.base import CAUSE_ARM_FAULT, CAUSE_CONVEYOR, CAUSE_GRIPPER, CAUSE_IK, CellMixin
+from bt_grasp.behaviours.belt_count import CheckNothingLost
 from bt_grasp.behaviours.carry import Lift, Place, PlaceAfterFault, RiseHolding
 from bt_grasp.behaviours.conveyor import AdvanceConveyor, ConveyorHelps
 from bt_grasp.behaviours.gate import StabilityGate
@@ -84,7 +85,6 @@ from bt_grasp.behaviours.motion import (
 )
 from bt_grasp.behaviours.outcome import (
     CauseIs,
-    CheckNothingLost,
     GiveUp,
     MarkFault,
     MarkSuccess,
