@@ -12,7 +12,6 @@ from typing import Any
 
 from py_trees.common import Status
 
-from bt_grasp import joint_motion
 from bt_grasp import motion as core_motion
 from bt_grasp.attempts import DropZones, describe_loss
 from bt_grasp.behaviours import keys
@@ -130,14 +129,8 @@ class RiseHolding(Lift):
         straight = super().make()
         if not isinstance(straight, str):
             return straight
-        q = self.q_now()
-        p, yaw = self.solver.fk(q)
-        z_to = core_motion.vertical_goal_m(self.target, float(p[2]), self.kinematics_cfg, 0.0)
-        assert z_to is not None, "the straight rise was planned, so the TCP is below the lift height"
-        r = self.solver.solve(float(p[0]), float(p[1]), z_to, yaw, q)
-        if not r.ok:
-            return f"{straight}; in joint space: no configuration at z {z_to:.3f} m: IK {r.reason}"
-        return joint_motion.plan_joint_motion(q, r.q_rad, self.motion_cfg, tcp=self.solver, kind="carry")
+        rise = self.rise_in_joint_space(self.target, self.kinematics_cfg)  # at the carry's scales
+        return f"{straight}; in joint space: {rise}" if isinstance(rise, str) else rise
 
 
 class Place(Lift):

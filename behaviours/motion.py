@@ -147,6 +147,21 @@ class _ArmMotion(_NeedsSolver):
 
     fail_cause = CAUSE_IK  # no trajectory: the planner could not make one
 
+    def rise_in_joint_space(self, target: str, kinematics: KinematicsConfig) -> JointTrajectory | str | None:
+        """A joint-space move to the pose above where the TCP is, at the height of the vertical
+        ``target`` (its yaw kept, the target's scales): the fallback of a straight rise that
+        cannot be planned from the posture a fault left. None when the TCP is high enough."""
+        q = self.q_now()
+        p, yaw = self.solver.fk(q)
+        z_to = core_motion.vertical_goal_m(target, float(p[2]), kinematics, 0.0)  # no back-off
+        if z_to is None:
+            return None
+        r = self.solver.solve(float(p[0]), float(p[1]), z_to, yaw, q)
+        if not r.ok:
+            return f"no configuration above ({p[0]:.3f}, {p[1]:.3f}) m: IK {r.reason}"
+        kind = core_motion.vertical_kind(target)
+        return joint_motion.plan_joint_motion(q, r.q_rad, self.motion_cfg, tcp=self.solver, kind=kind)
+
     def initialise(self) -> None:
         self.started = False
         self.problem = None
@@ -327,17 +342,8 @@ class RiseClear(_ArmMotion):
         self.kinematics_cfg = kinematics
 
     def make(self) -> JointTrajectory | str | None:
-        q = self.q_now()
-        p, yaw = self.solver.fk(q)
-        # back_off_m is not used by the "clear" goal.
-        z_clear = core_motion.vertical_goal_m("clear", float(p[2]), self.kinematics_cfg, 0.0)
-        if z_clear is None:
-            return None
-        r = self.solver.solve(float(p[0]), float(p[1]), z_clear, yaw, q)
-        if not r.ok:
-            return f"no configuration above ({p[0]:.3f}, {p[1]:.3f}) m: IK {r.reason}"
-        # After a fault near the object: its moves' scales.
-        return joint_motion.plan_joint_motion(q, r.q_rad, self.motion_cfg, tcp=self.solver, kind="near")
+        # After a fault near the object: its moves' scales ("clear" is a "near" move).
+        return self.rise_in_joint_space("clear", self.kinematics_cfg)
 
 
 class MoveVertical(_ArmMotion):

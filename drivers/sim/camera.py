@@ -114,8 +114,9 @@ class SimCamera:
         if newest > self._frame_k:
             self._frame_k = newest
             return
+        # None is waiting (the newest exposed is the last delivered): the next one.
         now = w.time_s()
-        k = max(self._frame_k + 1, math.ceil(now * fps - 1e-9))
+        k = self._frame_k + 1
         dt = w.timestep_s()
         # Up to the first physics step at or after the exposure (frame k at k / fps).
         n = math.ceil((k / fps - now) / dt - 1e-9)
